@@ -1,0 +1,1 @@
+"""The adapters shipped with copilot-bench (registered lazily in benchmark.registry)."""

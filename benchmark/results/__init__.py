@@ -1,0 +1,1 @@
+"""Result schema, run folders, scoring and the generated tables."""

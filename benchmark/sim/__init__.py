@@ -1,0 +1,1 @@
+"""copilot-synth: the embedded MuJoCo simulator (scenes, body, motion, cameras, collision)."""

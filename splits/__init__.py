@@ -1,0 +1,1 @@
+"""Versioned split files, one per dataset tier (shipped as benchmark.splits)."""
