@@ -1,0 +1,267 @@
+"""`copilot-bench <command> [key=value ...]`: one entry point, Hydra underneath.
+
+The first argument picks the command; everything after it is a Hydra override list, so
+`-m` sweeps, `--cfg job` and config groups work for every command. Errors a user can
+cause are printed as one line and exit with status 2.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Sequence
+from importlib import resources
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HYDRA_FULL_ERROR", "0")
+
+from benchmark.errors import BenchmarkError, unknown_name  # noqa: E402
+
+GROUPS = ("data", "model", "split", "protocol", "trainer", "experiment", "paths")
+#: Commands whose first positional argument becomes an override.
+POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "other"}
+USAGE = """usage: copilot-bench <command> [key=value ...]
+
+commands:
+  run              train (or reuse) and evaluate:  run model=<adapter> split=unseen_motions|unseen_scenes
+  generate         build a synthetic dataset:      generate data=synth_small [workers=2] [shard=k/n] [merge=true]
+  show             sample pictures:                show data=<tier> sample=<sample_id> [out=DIR]
+  export-official  write the authors' layout:      export-official data=<tier> out=DIR
+  import-official  read the authors' layout:       import-official DIR name=NAME
+  ls               list adapters | datasets | splits | protocols | experiments
+  validate         check a config, or a predictions file (predictions=FILE), without running
+  score            re-score saved predictions:     score PREDICTIONS split=... [data=...]
+  compare          paired bootstrap of two runs:   compare PREDICTIONS_A other=PREDICTIONS_B split=...
+  tables           rebuild leaderboards from result files
+  profile          parameters, FLOPs, latency:     profile model=<adapter> [size=cpu|paper]
+  avoid            closed-loop collision avoidance in the simulator
+  predict          run a checkpoint on real videos
+  figures          paper-style heatmap / attention figures for a run
+"""
+
+
+def _conf_names(group: str) -> list[str]:
+    folder = resources.files("benchmark") / "conf" / group
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def rewrite_overrides(args: Sequence[str]) -> list[str]:
+    """Check config-group choices before Hydra sees them, so a typo gets "did you mean".
+
+    ``model=<name>`` for an adapter that is registered (e.g. through an entry point) but has
+    no YAML of its own becomes ``model.name=<name>`` on top of the default model config.
+    """
+    out: list[str] = []
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        if not sep or key not in GROUPS or key == "paths":
+            out.append(arg)
+            continue
+        names = _conf_names(key)
+        choices = value.split(",") if "," in value else [value]
+        if key == "model":
+            from benchmark.registry import list_adapters
+
+            registered = set(list_adapters())
+            missing = [c for c in choices if c not in names and c not in registered]
+            if missing:
+                raise unknown_name("model", missing[0], set(names) | registered)
+            if all(c not in names for c in choices):
+                out.append(f"model.name={value}")
+                continue
+            if any(c not in names for c in choices):
+                raise BenchmarkError(f"model={value}: a sweep must list models that all have configs "
+                                     f"({', '.join(names)})")
+        elif key == "data":
+            from benchmark.data.paths import resolve_data_root
+
+            missing = [c for c in choices if c not in names]
+            if missing:
+                root = resolve_data_root(None)
+                if all((root / c / "dataset.json").exists() for c in missing) and len(choices) == 1:
+                    out.append(f"data.name={value}")  # an imported (native) dataset without a tier config
+                    out.append("data.kind=native")
+                    continue
+                raise unknown_name("dataset", missing[0], names)
+        else:
+            for c in choices:
+                if c not in names and not (key == "experiment" and c == "null"):
+                    raise unknown_name(key, c, names)
+        out.append(arg)
+    return out
+
+
+def _cmd_run(cfg) -> None:
+    from benchmark.train.experiments import run_command
+
+    for folder in run_command(cfg):
+        last = folder
+    print(last)
+
+
+def _cmd_generate(cfg) -> None:
+    from benchmark.data.generate import generate_dataset, merge_shards
+    from benchmark.data.paths import resolve_data_root
+    from benchmark.sim.config import SynthConfig
+
+    out_dir = resolve_data_root(cfg.paths.data) / cfg.data.name
+    if cfg.merge:
+        print(merge_shards(out_dir))
+        return
+    shard = _parse_shard(cfg.shard)
+    from omegaconf import OmegaConf
+
+    config = SynthConfig.from_dict(OmegaConf.to_container(cfg.data.generator, resolve=True))
+    print(generate_dataset(config, out_dir, workers=int(cfg.workers), shard=shard))
+
+
+def _parse_shard(value: object) -> tuple[int, int] | None:
+    if value in (None, "", "null"):
+        return None
+    text = str(value)
+    try:
+        k, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise BenchmarkError(f"shard={text!r} is not of the form k/n (e.g. shard=0/4)") from None
+    if n < 1 or not 0 <= k < n:
+        raise BenchmarkError(f"shard={text!r}: need 0 <= k < n and n >= 1")
+    return k, n
+
+
+def _open(cfg):
+    from benchmark.data.format import open_dataset
+    from benchmark.data.paths import resolve_data_root
+
+    return open_dataset(resolve_data_root(cfg.paths.data) / cfg.data.name)
+
+
+def _cmd_show(cfg) -> None:
+    from benchmark.data.show import show_sample
+
+    if not cfg.sample:
+        raise BenchmarkError("show needs sample=<sample_id> (see windows.parquet of the dataset)")
+    for path in show_sample(_open(cfg), str(cfg.sample), Path(cfg.out or "figures/show")):
+        print(path)
+
+
+def _cmd_export(cfg) -> None:
+    from benchmark.data.official import export_official
+
+    if not cfg.out:
+        raise BenchmarkError("export-official needs out=DIR")
+    print(export_official(_open(cfg), Path(cfg.out)))
+
+
+def _cmd_import(cfg) -> None:
+    from benchmark.data.official import import_official
+    from benchmark.data.paths import resolve_data_root
+
+    if not cfg.source or not cfg.name:
+        raise BenchmarkError("import-official needs a source folder and name=NAME: import-official DIR name=NAME")
+    print(import_official(Path(cfg.source), resolve_data_root(cfg.paths.data) / str(cfg.name), name=str(cfg.name)))
+
+
+def _cmd_ls(cfg) -> None:
+    from benchmark.listing import listing
+
+    print(listing(str(cfg.what), cfg))
+
+
+def _cmd_validate(cfg) -> None:
+    from benchmark.results.rescore import validate_command
+
+    print(validate_command(cfg))
+
+
+def _cmd_score(cfg) -> None:
+    from benchmark.results.rescore import score_command
+
+    print(score_command(cfg))
+
+
+def _cmd_compare(cfg) -> None:
+    from benchmark.results.rescore import compare_command
+
+    print(compare_command(cfg))
+
+
+def _cmd_tables(cfg) -> None:
+    from benchmark.results.tables import build_tables, collect_results, publish_result
+
+    leaderboards = Path(cfg.paths.leaderboards)
+    for result in collect_results([Path(cfg.paths.runs)]):
+        publish_result(result, leaderboards)
+    for path in build_tables(collect_results([leaderboards]), leaderboards):
+        print(path)
+
+
+def _cmd_profile(cfg) -> None:
+    from omegaconf import OmegaConf
+
+    from benchmark.profiling import format_profile, profile_adapter
+
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    size = cfg.size or model.get("size") or cfg.protocol.size
+    result = profile_adapter(model["name"], size=size, views=model["views"], modality=model["modality"],
+                             map=bool(model["map"]), batch_size=int(cfg.profile.batch_size),
+                             steps=int(cfg.profile.steps), device=str(cfg.profile.device), **(model.get("options") or {}))
+    print(format_profile([result]))
+
+
+def _lazy(module: str, attr: str) -> Callable:
+    def call(cfg) -> None:
+        import importlib
+
+        getattr(importlib.import_module(module), attr)(cfg)
+
+    return call
+
+
+COMMANDS: dict[str, Callable] = {
+    "run": _cmd_run, "generate": _cmd_generate, "show": _cmd_show, "export-official": _cmd_export,
+    "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate, "score": _cmd_score,
+    "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
+    "avoid": _lazy("benchmark.avoid.command", "avoid_command"),
+    "predict": _lazy("benchmark.results.video", "predict_command"),
+    "figures": _lazy("benchmark.results.figures", "figures_command"),
+}
+
+
+def _fail(message: str) -> None:
+    print(f"copilot-bench: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help", "help"):
+        print(USAGE)
+        return
+    command, rest = args[0], args[1:]
+    try:
+        if command not in COMMANDS:
+            raise unknown_name("command", command, COMMANDS)
+        if command in POSITIONAL and rest and "=" not in rest[0] and not rest[0].startswith("-"):
+            rest = [f"{POSITIONAL[command]}={rest[0]}", *rest[1:]]
+        rest = rewrite_overrides(rest)
+    except BenchmarkError as exc:
+        _fail(str(exc))
+    import hydra
+
+    @hydra.main(config_path="conf", config_name="config", version_base="1.3")
+    def _app(cfg) -> None:
+        try:
+            COMMANDS[command](cfg)
+        except BenchmarkError as exc:
+            _fail(str(exc))
+
+    saved = sys.argv
+    sys.argv = [saved[0] if saved else "copilot-bench", *rest]
+    try:
+        _app()
+    finally:
+        sys.argv = saved
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,40 @@
+# copilot-bench: one Hydra tree for every subcommand (`copilot-bench <command> key=value ...`).
+# Groups: data/ (dataset tiers), model/ (adapters), split/, protocol/, trainer/, experiment/.
+defaults:
+  - paths: default
+  - data: synth_small
+  - model: copilot_4d_stv_full
+  - split: unseen_scenes
+  - protocol: cpu
+  - trainer: default
+  - optional experiment: null
+  - _self_
+  - override hydra/hydra_logging: disabled
+  - override hydra/job_logging: disabled
+
+seed: 0
+# Continue an interrupted training from its last checkpoint instead of refusing to touch it.
+resume: false
+# Generation settings (`copilot-bench generate`, and automatic generation by `run`).
+workers: 2
+shard: null          # "k/n": build only scenes with index % n == k (merge with `generate merge=true`)
+merge: false
+# Command arguments (used by the command that needs them; null elsewhere).
+sample: null         # show: sample id
+out: null            # export-official / show / figures / predict: output folder
+source: null         # import-official: folder in the authors' layout
+name: null           # import-official: dataset name to create
+predictions: null    # score / validate: predictions.parquet
+other: null          # compare: a second predictions.parquet
+checkpoint: null     # avoid / predict / figures: a run folder or checkpoint file
+video: null          # predict: a video file or folder
+what: adapters       # ls: adapters | datasets | splits | protocols | experiments
+bootstrap: {replicates: 1000, seed: 0}
+size: null           # profile: adapter size (cpu | paper | tiny); null uses the model config's
+profile: {batch_size: 8, steps: 5, device: auto}
+
+hydra:
+  output_subdir: null
+  run: {dir: .}
+  sweep: {dir: "${paths.runs}/multirun", subdir: "${hydra.job.num}"}
+  job: {chdir: false}

@@ -1,0 +1,14 @@
+# The paper's optimiser and schedule (Sec. 4.4): SGD, lr 1e-4, x0.1 at epochs 25, 35, 45;
+# 224 px, 8 blocks, 8 heads, width 768. For GPUs (trainer.accelerator=gpu).
+name: paper
+size: paper
+image_size: 224
+batch_size: 8
+eval_batch_size: 16
+max_epochs: 50
+limit_train_batches: 1.0
+limit_val_batches: 1.0
+heatmap_sigma: 6.0
+num_workers: 4
+optimizer: {name: sgd, lr: 1.0e-4, weight_decay: 0.0, momentum: 0.9}
+scheduler: {name: multistep, milestones: [25, 35, 45], gamma: 0.1, warmup_fraction: 0.0}

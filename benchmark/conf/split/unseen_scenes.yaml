@@ -1,0 +1,3 @@
+# Scenes never seen in training (the paper's "Unseen Motions & Scenes").
+name: unseen_scenes
+subset: test_unseen_scenes

@@ -1,0 +1,54 @@
+"""`copilot-bench ls <what>`: what is registered, shipped or already on disk."""
+from __future__ import annotations
+
+from importlib import resources
+
+from omegaconf import DictConfig
+
+from benchmark.errors import unknown_name
+
+
+def _names(group: str) -> list[str]:
+    folder = resources.files("benchmark") / "conf" / group
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def _datasets(cfg: DictConfig) -> str:
+    from benchmark.data.paths import resolve_data_root
+
+    root = resolve_data_root(cfg.paths.data)
+    lines = [f"data root: {root}"]
+    for name in _names("data"):
+        state = "generated" if (root / name / "dataset.json").exists() else "not generated"
+        lines.append(f"  {name:<14} {state}")
+    return "\n".join(lines)
+
+
+def _splits(cfg: DictConfig) -> str:
+    from benchmark.data.splits import load_split
+
+    lines = []
+    for name in _names("data"):
+        try:
+            split = load_split(name)
+        except Exception as exc:  # noqa: BLE001 - listing shows what is broken instead of failing
+            lines.append(f"  {name:<14} {exc}")
+            continue
+        sizes = ", ".join(f"{k}={len(v)}" for k, v in split.subsets.items())
+        lines.append(f"  {name:<14} {split.path.name}  sha256={split.sha256[:12]}  sequences: {sizes}")
+    return "\n".join(lines)
+
+
+def listing(what: str, cfg: DictConfig) -> str:
+    from benchmark.registry import format_adapter_table
+
+    handlers = {
+        "adapters": lambda: format_adapter_table(),
+        "datasets": lambda: _datasets(cfg),
+        "splits": lambda: _splits(cfg),
+        "protocols": lambda: "\n".join(_names("protocol")),
+        "experiments": lambda: "\n".join(_names("experiment")),
+    }
+    if what not in handlers:
+        raise unknown_name("listing", what, handlers)
+    return handlers[what]()

@@ -1,0 +1,60 @@
+"""Where a number came from: git revision, package versions, hardware.
+
+Every result carries this so a table cell can be traced back to code and machine.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+import benchmark
+
+_PACKAGES = ("copilot-bench", "torch", "lightning", "numpy", "pandas", "scikit-learn", "mujoco", "hydra-core", "einops")
+_REPO = Path(benchmark.__file__).resolve().parent.parent
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(["git", "-C", str(_REPO), *args], capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+def git_state() -> dict[str, object]:
+    """The revision of the checkout this package runs from, and whether tracked files differ from it."""
+    revision = _git("rev-parse", "HEAD")
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return {"git_revision": revision, "git_dirty": bool(status) if status is not None else None}
+
+
+def package_versions() -> dict[str, str | None]:
+    versions: dict[str, str | None] = {}
+    for name in _PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
+def hardware() -> dict[str, object]:
+    import torch
+
+    info: dict[str, object] = {
+        "machine": platform.machine(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "cuda": torch.cuda.is_available(),
+    }
+    if torch.cuda.is_available():
+        info["cuda_device"] = torch.cuda.get_device_name(0)
+    return info
+
+
+def provenance() -> dict[str, object]:
+    return {**git_state(), "packages": package_versions(), "hardware": hardware(), "python": platform.python_version()}

@@ -1,0 +1,134 @@
+"""`score`, `compare` and `validate`: work on saved predictions without the model."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig
+
+from benchmark.constants import SPLIT_TEST_SUBSET
+from benchmark.errors import BenchmarkError
+
+
+def _labels_and_loader(cfg: DictConfig, *, views: list[str] | None = None):
+    from benchmark.data.loader import WindowDataset
+    from benchmark.train.runner import prepare_data, split_name
+
+    context = prepare_data(cfg)
+    subset = SPLIT_TEST_SUBSET[split_name(cfg)]
+    data = WindowDataset(context.dataset, context.split, subset, views=views or "all",
+                         heatmap_sigma=float(cfg.protocol.heatmap_sigma))
+    return data.labels_frame(), data
+
+
+def _maps_beside(predictions: Path) -> np.ndarray | None:
+    path = predictions.parent / "maps.npy"
+    if not path.exists():
+        return None
+    try:
+        return np.load(path, mmap_mode="r")
+    except (ValueError, OSError) as exc:
+        raise BenchmarkError(f"corrupt map file {path}: {exc}") from None
+
+
+def _kl_from_maps(data, maps: np.ndarray, chunk: int = 64):
+    """Per-window KL terms of saved maps against the loader's targets, streamed in chunks."""
+    from benchmark.metrics import KLTerms, kl_terms
+
+    n = len(data)
+    total = np.zeros(n)
+    count = np.zeros(n, dtype=np.int64)
+    for start in range(0, n, chunk):
+        idx = range(start, min(start + chunk, n))
+        target = np.stack([data.target_map(i)[0] for i in idx])
+        valid = np.stack([data.target_map(i)[1] for i in idx])
+        terms = kl_terms(target, np.asarray(maps[start:start + len(idx)], dtype=np.float32), valid)
+        total[start:start + len(idx)] = terms.sum
+        count[start:start + len(idx)] = terms.count
+    return KLTerms(sum=total, count=count)
+
+
+def _load(cfg: DictConfig, path: str | Path):
+    from benchmark.results.scoring import read_predictions, validate_predictions
+
+    predictions_path = Path(path)
+    predictions = read_predictions(predictions_path)
+    maps = _maps_beside(predictions_path)
+    views = _views_of_maps(maps)
+    labels, data = _labels_and_loader(cfg, views=views)
+    map_shape = None if maps is None else (len(labels), len(views), *maps.shape[2:])
+    predictions = validate_predictions(predictions, labels, maps=maps, map_shape=map_shape)
+    return predictions_path, predictions, maps, labels, data
+
+
+def _views_of_maps(maps: np.ndarray | None) -> list[str] | None:
+    from benchmark.constants import ROOT_VIEW, VIEWS
+
+    if maps is None:
+        return None
+    if maps.ndim != 5 or maps.shape[1] not in (1, len(VIEWS)):
+        raise BenchmarkError(f"maps.npy has shape {tuple(maps.shape)}; expected [N, 1 or {len(VIEWS)}, T, H, W]")
+    return [ROOT_VIEW] if maps.shape[1] == 1 else list(VIEWS)
+
+
+def score_command(cfg: DictConfig) -> str:
+    from benchmark.results.scoring import score
+
+    if not cfg.predictions:
+        raise BenchmarkError("score needs a predictions file: score PREDICTIONS split=... [data=...]")
+    path, predictions, maps, labels, data = _load(cfg, cfg.predictions)
+    kl = None if maps is None else _kl_from_maps(data, maps)
+    scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
+    payload = {"predictions": str(path), "split": cfg.split.name, "data": cfg.data.name, "counts": scores.counts,
+               "metrics": {k: (None if v is None else vars(v)) for k, v in scores.metrics.items()}}
+    if cfg.out:
+        from benchmark.results.runs import write_once_json
+
+        write_once_json(Path(cfg.out), payload)
+    lines = [f"{k:<16} " + ("absent" if v is None else f"{v.value:.4f} [{v.ci_low:.4f}, {v.ci_high:.4f}]")
+             for k, v in scores.metrics.items()]
+    return "\n".join([f"scored {path} on {cfg.data.name}/{cfg.split.name}: {scores.counts}", *lines])
+
+
+def compare_command(cfg: DictConfig) -> str:
+    from benchmark.metrics import paired_bootstrap
+
+    if not cfg.predictions or not cfg.other:
+        raise BenchmarkError("compare needs two prediction files: compare A other=B split=...")
+    _, a, _, labels, _ = _load(cfg, cfg.predictions)
+    _, b, _, _, _ = _load(cfg, cfg.other)
+    lines = [f"paired bootstrap, {cfg.predictions} minus {cfg.other} ({len(labels)} windows):"]
+    for metric in ("col_acc", "f1@4", "f1@6", "f1@10", "col_auroc"):
+        r = paired_bootstrap(labels, a, b, metric=metric, n_boot=int(cfg.bootstrap.replicates),
+                             seed=int(cfg.bootstrap.seed))
+        lines.append(f"  {metric:<10} diff {r['diff']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]  p={r['p_value']:.4f}")
+    return "\n".join(lines)
+
+
+def validate_command(cfg: DictConfig) -> str:
+    """Check a predictions file against its split, or (without one) that the config can run."""
+    if cfg.predictions:
+        path, predictions, maps, labels, _ = _load(cfg, cfg.predictions)
+        return f"ok: {path} has valid predictions for all {len(labels)} windows" + ("" if maps is None else " and maps")
+    from omegaconf import OmegaConf
+
+    from benchmark.data.paths import load_tier_config
+    from benchmark.data.splits import load_split
+    from benchmark.train.module import check_optim_names
+    from benchmark.train.runner import build_adapter_for, run_paths
+
+    if cfg.data.get("kind") == "synth":
+        load_tier_config(cfg.data.name)
+        split = load_split(cfg.data.name)
+        split_info = f"split file {split.path.name} (sha256 {split.sha256[:12]})"
+    else:
+        split_info = "native dataset"
+    adapter = build_adapter_for(cfg)
+    check_optim_names(cfg.protocol.optimizer, cfg.protocol.scheduler)
+    params = sum(p.numel() for p in adapter.parameters())
+    paths = run_paths(cfg)
+    return (f"ok: model {cfg.model.get('name')} ({params:,} parameters, views {list(adapter.views)}, "
+            f"{adapter.modality}, map={adapter.predicts_map}); data {cfg.data.name}, {split_info}; "
+            f"protocol {cfg.protocol.name}; run folder {paths.eval_dir}\n"
+            + json.dumps(OmegaConf.to_container(cfg.protocol, resolve=True)))

@@ -1,0 +1,52 @@
+"""The training loss of DESIGN §2: KL(map) + BCE(col) + Σ_j BCE(joint_j), joints on positives only."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from benchmark.contract import AdapterOutput
+
+#: The saliency-benchmark epsilon of DESIGN §3; also keeps log(0) out of the target term.
+EPS = 1e-7
+
+
+@dataclass
+class LossTerms:
+    total: torch.Tensor
+    col: torch.Tensor
+    joint: torch.Tensor
+    map: torch.Tensor | None
+
+
+def map_log_probs(map_logits: torch.Tensor) -> torch.Tensor:
+    """Log-softmax over each map's pixels: ``[B, V, T, H, W] -> [B, V, T, H*W]``."""
+    return F.log_softmax(map_logits.flatten(-2).float(), dim=-1)
+
+
+def map_kl(map_logits: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """Mean KL(target ‖ prediction) over the maps whose target is non-empty (0 when none is)."""
+    if not bool(valid.any()):
+        return map_logits.sum() * 0.0  # keeps the graph (and DDP's gradient buckets) connected
+    log_pred = map_log_probs(map_logits)[valid]
+    y = target.flatten(-2)[valid]
+    return (y * (torch.log(y.clamp_min(EPS)) - log_pred)).sum(-1).mean()
+
+
+def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor]) -> LossTerms:
+    col = batch["col"].float()
+    col_term = F.binary_cross_entropy_with_logits(out.col_logit.float(), col)
+    positive = col > 0.5
+    if bool(positive.any()):
+        joint_term = F.binary_cross_entropy_with_logits(
+            out.joint_logits[positive].float(), batch["joint"][positive].float(), reduction="none"
+        ).sum(-1).mean()
+    else:
+        joint_term = out.joint_logits.sum() * 0.0
+    map_term = None
+    total = col_term + joint_term
+    if out.map_logits is not None:
+        map_term = map_kl(out.map_logits, batch["map"], batch["map_valid"])
+        total = total + map_term
+    return LossTerms(total=total, col=col_term, joint=joint_term, map=map_term)

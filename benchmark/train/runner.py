@@ -1,0 +1,311 @@
+"""`copilot-bench run`: train (or reuse a finished training), evaluate on the split's test set,
+and write a run folder with provenance.
+
+Layout (one training serves both splits, because their train and val subsets are the same
+file; only the test subset differs)::
+
+    <runs>/<data>/<protocol>/<model-key>-seed<k>/      the training
+        model.pt  train.json  checkpoints/  logs/
+        <split>/                                        one evaluation = the run folder
+            config.yaml  predictions.parquet  maps.npy  result.json (written last)
+"""
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm.auto import tqdm
+
+from benchmark.constants import SPLIT_TEST_SUBSET
+from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.results.runs import atomic_write_bytes, atomic_write_json, model_key, read_json, write_once_json
+
+TRAIN_RECORD = "train.json"
+RESULT_FILE = "result.json"
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    train_dir: Path
+    eval_dir: Path
+
+    @property
+    def result(self) -> Path:
+        return self.eval_dir / RESULT_FILE
+
+
+def is_rank_zero() -> bool:
+    """True outside distributed launches and on global rank 0 inside them."""
+    return int(os.environ.get("RANK", os.environ.get("LOCAL_RANK", "0"))) == 0
+
+
+def model_config(cfg: DictConfig) -> dict[str, Any]:
+    """The model section with the protocol's size filled in (protocols fix model size)."""
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    assert isinstance(model, dict)
+    model["size"] = model.get("size") or cfg.protocol.size
+    model.setdefault("options", {})
+    return model
+
+
+def split_name(cfg: DictConfig) -> str:
+    name = cfg.split.name
+    if name not in SPLIT_TEST_SUBSET:
+        raise unknown_name("split", name, SPLIT_TEST_SUBSET)
+    return name
+
+
+def run_paths(cfg: DictConfig) -> RunPaths:
+    model = model_config(cfg)
+    train_dir = (Path(cfg.paths.runs) / cfg.data.name / cfg.protocol.name
+                 / f"{model_key(model, size=model['size'])}-seed{cfg.seed}")
+    return RunPaths(train_dir=train_dir, eval_dir=train_dir / split_name(cfg))
+
+
+def run(cfg: DictConfig) -> Path:
+    """Train-or-reuse, evaluate, write the result; returns the run folder."""
+    paths = run_paths(cfg)
+    if paths.result.exists():
+        from benchmark.results.schema import validate_result
+
+        validate_result(read_json(paths.result))
+        print(f"finished run found, reusing it: {paths.eval_dir}")
+        return paths.eval_dir
+    started = time.perf_counter()
+    context = prepare_data(cfg)
+    adapter, train_record = train_or_reuse(cfg, paths, context)
+    if not is_rank_zero():
+        return paths.eval_dir
+    eval_started = time.perf_counter()
+    evaluate_to_folder(cfg, paths, context, adapter, train_record,
+                       timing={"train_wall_s": train_record["train_wall_s"],
+                               "eval_wall_s": None, "started": started, "eval_started": eval_started})
+    return paths.eval_dir
+
+
+@dataclass
+class DataContext:
+    dataset: Any
+    split: Any
+
+
+def prepare_data(cfg: DictConfig) -> DataContext:
+    from benchmark.data import ensure_dataset, load_split, open_dataset, resolve_data_root
+    from benchmark.data.splits import check_split_matches
+
+    root = resolve_data_root(cfg.paths.data)
+    folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers))
+    dataset = open_dataset(folder)
+    split = load_split(cfg.data.name)
+    check_split_matches(split, dataset)
+    return DataContext(dataset=dataset, split=split)
+
+
+def build_adapter_for(cfg: DictConfig) -> torch.nn.Module:
+    from benchmark.registry import build_from_config
+
+    return build_from_config(model_config(cfg), image_size=int(cfg.protocol.image_size))
+
+
+def _loader(context: DataContext, subset: str, adapter: torch.nn.Module, cfg: DictConfig, *,
+            batch_size: int, shuffle: bool) -> torch.utils.data.DataLoader:
+    from benchmark.data.loader import WindowDataset
+
+    data = WindowDataset(context.dataset, context.split, subset, views=list(adapter.views),
+                         modality=adapter.modality, heatmap_sigma=float(cfg.protocol.heatmap_sigma))
+    generator = torch.Generator().manual_seed(int(cfg.seed))
+    workers = int(cfg.protocol.num_workers)
+    return torch.utils.data.DataLoader(data, batch_size=batch_size, shuffle=shuffle, num_workers=workers,
+                                       generator=generator, persistent_workers=workers > 0)
+
+
+def _identity(context: DataContext) -> dict[str, str]:
+    """What a training depends on; a reused training must match all of it."""
+    return {"dataset": context.dataset.name, "labels_sha256": context.dataset.labels_sha256,
+            "split_sha256": context.split.sha256}
+
+
+def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tuple[torch.nn.Module, dict[str, Any]]:
+    from benchmark.train.checkpoint import CHECKPOINT_NAME, load_model
+
+    record_path = paths.train_dir / TRAIN_RECORD
+    identity = _identity(context)
+    if record_path.exists():
+        record = read_json(record_path)
+        stale = {k: (record.get("identity", {}).get(k), v) for k, v in identity.items()
+                 if record.get("identity", {}).get(k) != v}
+        if stale:
+            raise BenchmarkError(f"training in {paths.train_dir} was made for other data "
+                                 f"({'; '.join(f'{k}: {a} != {b}' for k, (a, b) in stale.items())}); "
+                                 "delete it or use another paths.runs")
+        print(f"finished training found, reusing it: {paths.train_dir}")
+        adapter, _ = load_model(paths.train_dir / CHECKPOINT_NAME)
+        return adapter, record
+    last = paths.train_dir / "checkpoints" / "last.ckpt"
+    if paths.train_dir.exists() and any(paths.train_dir.iterdir()) and not cfg.resume:
+        raise BenchmarkError(f"{paths.train_dir} holds an unfinished training; pass resume=true to continue it "
+                             "or delete the folder to start over")
+    return _train(cfg, paths, context, identity, resume_from=last if (cfg.resume and last.exists()) else None)
+
+
+def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Mapping[str, str], *,
+           resume_from: Path | None) -> tuple[torch.nn.Module, dict[str, Any]]:
+    import lightning as L
+    from lightning.pytorch.callbacks import ModelCheckpoint
+    from lightning.pytorch.loggers import CSVLogger
+
+    from benchmark.train.checkpoint import CHECKPOINT_NAME, save_model
+    from benchmark.train.module import CollisionModule
+
+    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+    adapter = build_adapter_for(cfg)
+    model = model_config(cfg)
+    paths.train_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(paths.train_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
+    started = time.perf_counter()
+    record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": int(cfg.seed),
+                              "protocol": cfg.protocol.name}
+    if not getattr(adapter, "trainable", True):
+        train_labels = context.dataset.windows.set_index("sequence_id").loc[context.split.subsets["train"]]
+        adapter.fit_labels(torch.tensor(train_labels["col"].to_numpy(), dtype=torch.float32),
+                           torch.tensor(np.stack(train_labels["joint"].to_numpy()), dtype=torch.float32))
+        record.update(best_epoch=None, best_val_loss=None, epochs=0)
+    else:
+        proto = cfg.protocol
+        module = CollisionModule(adapter=adapter, adapter_name=str(model.get("name") or model.get("_target_")),
+                                 optimizer=proto.optimizer, scheduler=proto.scheduler,
+                                 image_size=int(proto.image_size))
+        train_loader = _loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
+        val_loader = _loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
+        checkpoint = ModelCheckpoint(dirpath=paths.train_dir / "checkpoints", filename="best",
+                                     monitor="val/loss", mode="min", save_last=True)
+        trainer = L.Trainer(
+            max_epochs=int(proto.max_epochs), limit_train_batches=proto.limit_train_batches,
+            limit_val_batches=proto.limit_val_batches, accelerator=cfg.trainer.accelerator,
+            devices=cfg.trainer.devices, num_nodes=int(cfg.trainer.num_nodes), strategy=cfg.trainer.strategy,
+            precision=cfg.trainer.precision, deterministic=bool(cfg.trainer.deterministic),
+            log_every_n_steps=int(cfg.trainer.log_every_n_steps), callbacks=[checkpoint],
+            logger=CSVLogger(paths.train_dir, name="logs"), default_root_dir=paths.train_dir,
+            enable_model_summary=False, num_sanity_val_steps=0,
+        )
+        trainer.fit(module, train_loader, val_loader, ckpt_path=str(resume_from) if resume_from else None)
+        if not is_rank_zero():
+            return adapter, record
+        best = checkpoint.best_model_path or str(paths.train_dir / "checkpoints" / "last.ckpt")
+        state = torch.load(best, map_location="cpu", weights_only=False)
+        module.load_state_dict(state["state_dict"])
+        score = checkpoint.best_model_score
+        record.update(best_epoch=int(state.get("epoch", -1)), epochs=int(proto.max_epochs),
+                      best_val_loss=float(score) if score is not None else None,
+                      train_samples=len(train_loader.dataset), val_samples=len(val_loader.dataset))
+    record["train_wall_s"] = round(time.perf_counter() - started, 2)
+    record["num_parameters"] = sum(p.numel() for p in adapter.parameters())
+    save_model(paths.train_dir / CHECKPOINT_NAME, adapter=adapter, model_cfg=model,
+               image_size=int(cfg.protocol.image_size), meta={"identity": dict(identity), "seed": int(cfg.seed)})
+    atomic_write_json(paths.train_dir / TRAIN_RECORD, record)  # last: marks the training finished
+    adapter.eval()
+    return adapter, record
+
+
+@torch.no_grad()
+def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, maps_path: Path | None,
+            desc: str = "evaluate") -> tuple[pd.DataFrame, Any]:
+    """Run the adapter over a loader; returns predictions and the per-window KL terms.
+
+    Maps are streamed into a float16 ``.npy`` memmap (written under a temporary name and
+    renamed by the caller's atomic step) so evaluation never holds all maps in memory.
+    """
+    from benchmark.metrics import KLTerms, kl_terms
+
+    adapter.eval()
+    data = loader.dataset
+    n = len(data)
+    ids: list[str] = []
+    col_prob = np.empty(n, dtype=np.float64)
+    joint_prob = np.empty((n, 10), dtype=np.float64)
+    kl_sum = np.zeros(n, dtype=np.float64)
+    kl_count = np.zeros(n, dtype=np.int64)
+    maps = None
+    offset = 0
+    for batch in tqdm(loader, desc=desc, unit="batch", leave=False):
+        out = adapter(batch["frames"])
+        b = batch["frames"].shape[0]
+        ids.extend(batch["sample_id"])
+        col_prob[offset:offset + b] = torch.sigmoid(out.col_logit.float()).numpy()
+        joint_prob[offset:offset + b] = torch.sigmoid(out.joint_logits.float()).numpy()
+        if out.map_logits is not None:
+            prob = torch.softmax(out.map_logits.float().flatten(-2), dim=-1).reshape(out.map_logits.shape).numpy()
+            terms = kl_terms(batch["map"].numpy(), prob, batch["map_valid"].numpy())
+            kl_sum[offset:offset + b] = terms.sum
+            kl_count[offset:offset + b] = terms.count
+            if maps_path is not None:
+                if maps is None:
+                    maps = np.lib.format.open_memmap(maps_path, mode="w+", dtype=np.float16, shape=(n, *prob.shape[1:]))
+                maps[offset:offset + b] = prob.astype(np.float16)
+        offset += b
+    if maps is not None:
+        maps.flush()
+        del maps
+    predictions = pd.DataFrame({"sample_id": ids, "col_prob": col_prob, "joint_prob": list(joint_prob)})
+    kl = KLTerms(sum=kl_sum, count=kl_count) if kl_count.any() else None
+    return predictions, kl
+
+
+def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module,
+                       train_record: Mapping[str, Any], *, timing: dict[str, Any]) -> Path:
+    from benchmark.results.provenance import provenance
+    from benchmark.results.schema import SCHEMA_VERSION, validate_result
+    from benchmark.results.scoring import score, write_predictions
+
+    subset = SPLIT_TEST_SUBSET[split_name(cfg)]
+    eval_dir = paths.eval_dir
+    eval_dir.mkdir(parents=True, exist_ok=True)
+    loader = _loader(context, subset, adapter, cfg, batch_size=int(cfg.protocol.eval_batch_size), shuffle=False)
+    tmp_maps = eval_dir / ".maps.npy.tmp"
+    predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
+                              desc=f"evaluate {subset}")
+    labels = loader.dataset.labels_frame()
+    scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
+    write_predictions(eval_dir / "predictions.parquet", predictions)
+    if tmp_maps.exists():
+        os.replace(tmp_maps, eval_dir / "maps.npy")
+    atomic_write_bytes(eval_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
+    now = time.perf_counter()
+    dataset = context.dataset
+    model = model_config(cfg)
+    result = {
+        "schema_version": SCHEMA_VERSION,
+        "run_id": str(eval_dir.relative_to(Path(cfg.paths.runs))) if eval_dir.is_relative_to(Path(cfg.paths.runs)) else str(eval_dir),
+        "status": "complete",
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "model": {"name": str(model.get("name") or model.get("_target_")), "views": model["views"],
+                  "modality": model["modality"], "map": bool(model["map"]), "size": model["size"],
+                  "num_parameters": int(train_record["num_parameters"])},
+        "protocol": cfg.protocol.name,
+        "data": {"name": dataset.name, "version": dataset.meta.get("format_version"),
+                 "dataset_hash": dataset.meta.get("dataset_sha256"), "labels_hash": dataset.labels_sha256,
+                 "frames_hash": dataset.meta.get("frames_sha256")},
+        "split": {"name": split_name(cfg), "subset": subset, "file": context.split.path.name,
+                  "sha256": context.split.sha256},
+        "counts": scores.counts,
+        "metrics": {k: (None if v is None else {"value": v.value, "ci_low": v.ci_low, "ci_high": v.ci_high})
+                    for k, v in scores.metrics.items()},
+        "curves": scores.curves,
+        "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed)},
+        "provenance": provenance(),
+        "timing": {"train_wall_s": timing["train_wall_s"], "eval_wall_s": round(now - timing["eval_started"], 2),
+                   "total_wall_s": round((train_record["train_wall_s"] or 0) + now - timing["eval_started"], 2)},
+        "training": {k: train_record.get(k) for k in ("best_epoch", "best_val_loss", "epochs", "train_samples")},
+    }
+    validate_result(result)
+    write_once_json(paths.result, result)
+    return eval_dir
