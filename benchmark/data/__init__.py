@@ -1,0 +1,1 @@
+"""Datasets on disk, splits and the PyTorch loader (DESIGN §4)."""

@@ -1,0 +1,408 @@
+"""The on-disk dataset format (docs/data.md): per-scene folders while generating, one folder when done.
+
+A finished dataset is a folder whose ``dataset.json`` is written last, so its presence marks
+completion; everything it describes can be opened cheaply (memory maps, one Parquet table) and
+verified on demand against the content hashes it records.
+"""
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+import os
+import shutil
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
+from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.sim.record import FurnitureItem, SceneResult, ScenePlan
+
+FORMAT_VERSION = 1
+META_FILE = "dataset.json"
+WINDOWS_FILE = "windows.parquet"
+SEQUENCES_FILE = "sequences.parquet"
+SEQUENCE_ARRAYS_FILE = "sequences.npz"
+SCENES_FILE = "scenes.json"
+#: Memory-mapped arrays of a finished dataset, with their dtypes and per-row trailing rank.
+ARRAYS: dict[str, np.dtype] = {
+    "rgb": np.dtype(np.uint8),          # [N, V, T, H, W, 3]
+    "depth": np.dtype(np.uint16),       # [N, V, T, H, W] millimetres
+    "cam_pos": np.dtype(np.float32),    # [N, V, T, 3]
+    "cam_xmat": np.dtype(np.float32),   # [N, V, T, 3, 3]
+    "map_pixels": np.dtype(np.int32),   # [M, 4] (view, frame, y, x)
+}
+FRAME_ARRAYS = ("rgb", "depth")
+#: Per-sequence arrays kept in sequences.npz under "<sequence_id>/<key>".
+SEQUENCE_KEYS = ("trans", "root_orient", "joints", "contact_points")
+SCENE_META = "scene.json"
+DEPTH_SCALE = 1000.0  # stored depth unit: millimetres
+_HASH_CHUNK = 1 << 24
+
+
+def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
+    """Metres (float) to the stored uint16 millimetres; beyond 65.535 m saturates."""
+    return np.clip(np.rint(np.asarray(depth_m, dtype=np.float64) * DEPTH_SCALE), 0, 65535).astype(np.uint16)
+
+
+# ----------------------------------------------------------------------------- plans
+
+def plan_to_json(plan: ScenePlan) -> dict[str, Any]:
+    """Serialise a ScenePlan; the floor mask is bit-packed so large scenes stay small."""
+    mask = np.asarray(plan.floor_mask, dtype=bool)
+    return {
+        "scene_id": plan.scene_id,
+        "rooms": [np.asarray(r, dtype=float).tolist() for r in plan.rooms],
+        "items": [{"kind": it.kind, "center": np.asarray(it.center, float).tolist(),
+                   "half_size": np.asarray(it.half_size, float).tolist(), "yaw": float(it.yaw),
+                   "rgba": np.asarray(it.rgba, float).tolist()} for it in plan.items],
+        "floor_mask": {"shape": list(mask.shape),
+                       "packbits_b64": base64.b64encode(np.packbits(mask.ravel()).tobytes()).decode()},
+        "floor_origin": np.asarray(plan.floor_origin, float).tolist(),
+        "floor_resolution": float(plan.floor_resolution),
+    }
+
+
+def plan_from_json(d: dict[str, Any]) -> ScenePlan:
+    shape = tuple(d["floor_mask"]["shape"])
+    bits = np.frombuffer(base64.b64decode(d["floor_mask"]["packbits_b64"]), dtype=np.uint8)
+    mask = np.unpackbits(bits)[: int(np.prod(shape))].reshape(shape).astype(bool)
+    return ScenePlan(
+        scene_id=d["scene_id"], rooms=[np.asarray(r) for r in d["rooms"]],
+        items=[FurnitureItem(kind=i["kind"], center=np.asarray(i["center"]), half_size=np.asarray(i["half_size"]),
+                             yaw=float(i["yaw"]), rgba=np.asarray(i["rgba"])) for i in d["items"]],
+        floor_mask=mask, floor_origin=np.asarray(d["floor_origin"]), floor_resolution=float(d["floor_resolution"]),
+    )
+
+
+# ----------------------------------------------------------------------------- atomic writes
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    write_bytes_atomic(path, (json.dumps(obj, indent=1) + "\n").encode())
+
+
+def sample_id(sequence_id: str, window_index: int) -> str:
+    """``<sequence_id>_w<NN>``; sequence ids already carry their scene (e.g. scene_0007_seq_012)."""
+    return f"{sequence_id}_w{window_index:02d}"
+
+
+# ----------------------------------------------------------------------------- one scene
+
+def write_scene(result: SceneResult, scene_dir: Path) -> None:
+    """Write one simulated scene into ``scene_dir`` atomically (``<dir>.tmp`` then rename).
+
+    A scene folder either does not exist or is complete, so a killed run never leaves a finished
+    scene half-overwritten and resuming only needs to look for folder names.
+    """
+    tmp = scene_dir.with_name(scene_dir.name + ".tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    windows = [(seq, w) for seq in result.sequences for w in seq.windows]
+    rows, pixels, start = [], [], 0
+    for seq, w in windows:
+        pix = np.asarray(w.map_pixels, dtype=np.int32).reshape(-1, 4)
+        rows.append({
+            "sample_id": sample_id(seq.sequence_id, w.window_index), "scene_id": seq.scene_id,
+            "sequence_id": seq.sequence_id, "window_index": int(w.window_index), "start_step": int(w.start_step),
+            "col": int(w.col), "joint": [int(x) for x in np.asarray(w.joint).reshape(NUM_JOINTS)],
+            "collision_step": None if seq.collision_step is None else int(seq.collision_step),
+            "map_start": start, "map_count": len(pix),
+        })
+        pixels.append(pix)
+        start += len(pix)
+    shape_hint = (0, len(VIEWS), NUM_FRAMES)
+    arrays = {
+        "rgb": [np.asarray(w.rgb, dtype=np.uint8) for _, w in windows],
+        "depth": [depth_to_mm(w.depth) for _, w in windows],
+        "cam_pos": [np.asarray(w.cam_pos, dtype=np.float32) for _, w in windows],
+        "cam_xmat": [np.asarray(w.cam_xmat, dtype=np.float32) for _, w in windows],
+    }
+    for name, parts in arrays.items():
+        arr = np.stack(parts) if parts else np.zeros(shape_hint, ARRAYS[name])
+        np.save(tmp / f"{name}.npy", arr)
+    np.save(tmp / "map_pixels.npy", np.concatenate(pixels) if pixels else np.zeros((0, 4), np.int32))
+    seq_arrays = {f"{s.sequence_id}/{k}": np.asarray(getattr(s, k), dtype=np.float64) for s in result.sequences
+                  for k in SEQUENCE_KEYS}
+    np.savez(tmp / SEQUENCE_ARRAYS_FILE, **seq_arrays)
+    sequences = [{"scene_id": s.scene_id, "sequence_id": s.sequence_id, "num_steps": int(s.num_steps),
+                  "collision_step": None if s.collision_step is None else int(s.collision_step),
+                  "collision_joints": [int(x) for x in np.asarray(s.collision_joints).reshape(NUM_JOINTS)],
+                  "body": {k: float(v) for k, v in s.body.items()}} for s in result.sequences]
+    meta = {"plan": plan_to_json(result.plan), "windows": rows, "sequences": sequences,
+            "timings": {k: float(v) for k, v in result.timings.items()}}
+    (tmp / SCENE_META).write_text(json.dumps(meta, sort_keys=True))
+    if scene_dir.exists():  # only reachable when a caller forces a rewrite
+        shutil.rmtree(scene_dir)
+    os.rename(tmp, scene_dir)
+
+
+# ----------------------------------------------------------------------------- hashing
+
+def _hash_array_file(h: "hashlib._Hash", arr: np.ndarray) -> None:
+    flat = arr.reshape(-1) if arr.size else arr
+    view = flat.view(np.uint8) if flat.size else np.zeros(0, np.uint8)
+    for i in range(0, view.size, _HASH_CHUNK):
+        h.update(view[i: i + _HASH_CHUNK].tobytes())
+
+
+#: Columns of the labels hash: physics-only, so a split stays valid on a machine whose renderer
+#: differs in the last bit; map pixels and their offsets depend on rendered depth and are hashed
+#: with the frames.
+LABEL_COLUMNS = ["sample_id", "scene_id", "sequence_id", "window_index", "start_step", "col", "joint",
+                 "collision_step"]
+
+
+def labels_sha256(windows: pd.DataFrame) -> str:
+    """Hash of the window labels: a canonical JSON of LABEL_COLUMNS of the windows table."""
+    records = []
+    for row in windows[LABEL_COLUMNS].itertuples(index=False):
+        rec = list(row)
+        rec[6] = [int(x) for x in rec[6]]
+        rec[7] = None if pd.isna(rec[7]) else int(rec[7])
+        records.append([x if isinstance(x, (str, list)) or x is None else int(x) for x in rec])
+    return hashlib.sha256(json.dumps(records, separators=(",", ":")).encode()).hexdigest()
+
+
+def frames_sha256(arrays: dict[str, np.ndarray], windows: pd.DataFrame) -> str:
+    """Hash of everything rendered: rgb, depth, map pixels and their per-window offsets."""
+    h = hashlib.sha256()
+    for name in (*FRAME_ARRAYS, "map_pixels"):
+        h.update(f"{name}{arrays[name].shape}".encode())
+        _hash_array_file(h, arrays[name])
+    for col in ("map_start", "map_count"):
+        h.update(np.ascontiguousarray(windows[col].to_numpy(), dtype=np.int64).tobytes())
+    return h.hexdigest()
+
+
+def combined_sha256(labels: str, frames: str) -> str:
+    return hashlib.sha256(f"labels:{labels};frames:{frames}".encode()).hexdigest()
+
+
+# ----------------------------------------------------------------------------- assembly
+
+def _windows_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    df = pd.DataFrame(rows, columns=["sample_id", "scene_id", "sequence_id", "window_index", "start_step", "col",
+                                     "joint", "collision_step", "map_start", "map_count"])
+    for c in ("window_index", "start_step", "col", "map_count"):
+        df[c] = df[c].astype("int32")
+    df["map_start"] = df["map_start"].astype("int64")
+    df["collision_step"] = df["collision_step"].astype("Int32")
+    return df
+
+
+def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dict[str, Any], seed: int,
+             statistics_fn: Any) -> Path:
+    """Concatenate finished scene folders into the final dataset files, ``dataset.json`` last."""
+    metas = [json.loads((d / SCENE_META).read_text()) for d in scene_dirs]
+    rows, sequences, plans, offset = [], [], [], 0
+    for meta in metas:
+        for r in meta["windows"]:
+            rows.append({**r, "map_start": r["map_start"] + offset})
+        offset += sum(r["map_count"] for r in meta["windows"])
+        sequences.extend(meta["sequences"])
+        plans.append(meta["plan"])
+    if not rows:
+        raise BenchmarkError(f"generation in {out_dir} produced no windows ({len(scene_dirs)} scenes); "
+                             "check the generator config")
+    windows = _windows_frame(rows)
+    dup = windows["sample_id"][windows["sample_id"].duplicated()]
+    if len(dup):
+        raise BenchmarkError(f"duplicate sample id {dup.iloc[0]!r} in {out_dir}: sequence ids must be unique")
+    tmp_names: list[tuple[Path, Path]] = []
+
+    def target(fname: str) -> Path:
+        final = out_dir / fname
+        tmp = out_dir / (fname + ".tmp")
+        tmp_names.append((tmp, final))
+        return tmp
+
+    arrays: dict[str, np.ndarray] = {}
+    for arr_name, dtype in ARRAYS.items():
+        parts = [np.load(d / f"{arr_name}.npy", mmap_mode="r") for d in scene_dirs]
+        total = sum(p.shape[0] for p in parts)
+        trailing = next((p.shape[1:] for p in parts if p.shape[0]), parts[0].shape[1:])
+        tmp = target(f"{arr_name}.npy")
+        mm = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=(total, *trailing))
+        at = 0
+        for p in parts:
+            if p.shape[0]:
+                mm[at: at + p.shape[0]] = p
+                at += p.shape[0]
+        mm.flush()
+        arrays[arr_name] = mm
+    windows.to_parquet(target(WINDOWS_FILE), index=False)
+    seq_df = pd.DataFrame(sequences)
+    seq_df["body"] = [json.dumps(b, sort_keys=True) for b in seq_df["body"]]
+    seq_df["collision_step"] = seq_df["collision_step"].astype("Int32")
+    seq_df.to_parquet(target(SEQUENCES_FILE), index=False)
+    seq_arrays: dict[str, np.ndarray] = {}
+    for d in scene_dirs:
+        with np.load(d / SEQUENCE_ARRAYS_FILE) as z:
+            seq_arrays.update({k: z[k] for k in z.files})
+    with open(target(SEQUENCE_ARRAYS_FILE), "wb") as fh:
+        np.savez(fh, **seq_arrays)
+    target(SCENES_FILE).write_text(json.dumps(plans, sort_keys=True))
+    labels = labels_sha256(windows)
+    frames = frames_sha256(arrays, windows)
+    shapes = {k: list(v.shape) for k, v in arrays.items()}
+    del arrays
+    for tmp, final in tmp_names:
+        os.replace(tmp, final)
+    meta = {
+        "name": name, "format_version": FORMAT_VERSION, "generator": generator, "seed": seed,
+        "counts": {"scenes": len(plans), "sequences": len(sequences), "windows": len(windows),
+                   "map_pixels": int(offset)},
+        "views": list(VIEWS), "depth_unit": "millimetres (uint16)", "shapes": shapes,
+        "sha256": {"labels": labels, "frames": frames, "dataset": combined_sha256(labels, frames)},
+        "timings": _sum_timings(m["timings"] for m in metas),
+    }
+    write_json_atomic(out_dir / META_FILE, meta)
+    meta["statistics"] = statistics_fn(open_dataset(out_dir))
+    write_json_atomic(out_dir / META_FILE, meta)
+    return out_dir
+
+
+def _sum_timings(items: Iterable[dict[str, float]]) -> dict[str, float]:
+    total: dict[str, float] = {}
+    for t in items:
+        for k, v in t.items():
+            total[k] = total.get(k, 0.0) + v
+    return total
+
+
+# ----------------------------------------------------------------------------- reading
+
+@dataclass(kw_only=True)
+class Dataset:
+    """An opened dataset: metadata, label tables and memory-mapped arrays (nothing loaded eagerly)."""
+
+    path: Path
+    meta: dict[str, Any]
+    windows: pd.DataFrame
+    sequences: pd.DataFrame
+    rgb: np.ndarray
+    depth: np.ndarray
+    cam_pos: np.ndarray
+    cam_xmat: np.ndarray
+    map_pixels: np.ndarray
+    _plans: dict[str, ScenePlan] | None = field(default=None, repr=False)
+
+    @property
+    def name(self) -> str:
+        return str(self.meta["name"])
+
+    @property
+    def labels_sha256(self) -> str:
+        return str(self.meta["sha256"]["labels"])
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return int(self.rgb.shape[3]), int(self.rgb.shape[4])
+
+    def scene_plans(self) -> dict[str, ScenePlan]:
+        """ScenePlans by scene id (parsed on first use; only pictures and exports need them)."""
+        if self._plans is None:
+            plans = [plan_from_json(p) for p in read_json(self.path / SCENES_FILE)]
+            self._plans = {p.scene_id: p for p in plans}
+        return self._plans
+
+    def sequence_arrays(self, sequence_id: str) -> dict[str, np.ndarray]:
+        """Per-step trans/root_orient/joints and the contact points of one sequence."""
+        with np.load(self.path / SEQUENCE_ARRAYS_FILE) as z:
+            if f"{sequence_id}/trans" not in z.files:
+                raise unknown_name("sequence", sequence_id, self.sequences["sequence_id"])
+            return {k: z[f"{sequence_id}/{k}"] for k in SEQUENCE_KEYS}
+
+    def window_pixels(self, row: int) -> np.ndarray:
+        """Stored (view, frame, y, x) map pixels of the window at table row ``row``."""
+        start, count = int(self.windows["map_start"].iat[row]), int(self.windows["map_count"].iat[row])
+        return np.asarray(self.map_pixels[start: start + count])
+
+
+def read_json(path: Path) -> Any:
+    """Parse a JSON file; missing or broken files are BenchmarkErrors naming the file."""
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise BenchmarkError(f"dataset file missing: {path}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise BenchmarkError(f"corrupt dataset file {path}: {e}") from None
+
+
+def _load_array(path: Path, name: str) -> np.ndarray:
+    try:
+        arr = np.load(path, mmap_mode="r")
+    except FileNotFoundError:
+        raise BenchmarkError(f"dataset file missing: {path}") from None
+    except (ValueError, OSError) as e:
+        raise BenchmarkError(f"corrupt dataset file {path}: {str(e).splitlines()[0]}") from None
+    if arr.dtype != ARRAYS[name]:
+        raise BenchmarkError(f"corrupt dataset file {path}: dtype {arr.dtype}, expected {ARRAYS[name]}")
+    return arr
+
+
+def _read_parquet(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_parquet(path)
+    except FileNotFoundError:
+        raise BenchmarkError(f"dataset file missing: {path}") from None
+    except Exception as e:  # pyarrow raises several unrelated types for damaged files
+        raise BenchmarkError(f"corrupt dataset file {path}: {str(e).splitlines()[0]}") from None
+
+
+def open_dataset(path: Path | str, *, verify: bool = False) -> Dataset:
+    """Open a finished dataset; cheap consistency checks always, content hashes with ``verify``."""
+    path = Path(path)
+    if not path.is_dir():
+        raise BenchmarkError(f"dataset folder not found: {path}")
+    if not (path / META_FILE).exists():
+        state = "half-written (generation unfinished; rerun it to resume)" if any(path.iterdir()) else "empty"
+        raise BenchmarkError(f"dataset {path} is {state}: {path / META_FILE} is missing")
+    meta = read_json(path / META_FILE)
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise BenchmarkError(f"{path / META_FILE}: format version {meta.get('format_version')!r}, "
+                             f"this code reads {FORMAT_VERSION}")
+    leftovers = sorted(p.name for p in path.glob("*.tmp"))
+    if leftovers:
+        raise BenchmarkError(f"dataset {path} has unfinished temporary file {path / leftovers[0]}")
+    windows = _read_parquet(path / WINDOWS_FILE)
+    sequences = _read_parquet(path / SEQUENCES_FILE)
+    arrays = {name: _load_array(path / f"{name}.npy", name) for name in ARRAYS}
+    n = len(windows)
+    for name, arr in arrays.items():
+        expected = meta["shapes"][name]
+        if list(arr.shape) != expected or (name != "map_pixels" and arr.shape[0] != n):
+            raise BenchmarkError(f"corrupt dataset file {path / (name + '.npy')}: shape {list(arr.shape)}, "
+                                 f"expected {expected} for {n} windows")
+    if n and int((windows["map_start"] + windows["map_count"]).max()) > arrays["map_pixels"].shape[0]:
+        raise BenchmarkError(f"corrupt dataset file {path / WINDOWS_FILE}: map offsets beyond map_pixels.npy")
+    ds = Dataset(path=path, meta=meta, windows=windows, sequences=sequences, **arrays)
+    if verify:
+        verify_dataset(ds)
+    return ds
+
+
+def verify_dataset(ds: Dataset) -> None:
+    """Recompute the label and frame hashes (reads every byte) and compare with dataset.json."""
+    expected = ds.meta["sha256"]
+    labels = labels_sha256(ds.windows)
+    if labels != expected["labels"]:
+        raise BenchmarkError(f"hash mismatch in {ds.path / WINDOWS_FILE}: labels sha256 "
+                             f"{labels[:12]}, dataset.json says {expected['labels'][:12]}")
+    frames = frames_sha256({"rgb": ds.rgb, "depth": ds.depth, "map_pixels": ds.map_pixels}, ds.windows)
+    if frames != expected["frames"]:
+        raise BenchmarkError(f"hash mismatch in {ds.path / 'rgb.npy'}, depth.npy or map_pixels.npy: frames sha256 "
+                             f"{frames[:12]}, dataset.json says {expected['frames'][:12]}")
+

@@ -1,0 +1,161 @@
+"""The generation driver: per-scene parallel, resumable, shardable, deterministic from the seed.
+
+Each scene is simulated and written to ``<out>/scenes/scene_NNNN.tmp/`` and renamed when
+complete, so a killed run resumes by skipping existing scene folders. ``merge_shards`` turns the
+finished scene folders into the dataset files (``dataset.json`` last) and removes them.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import multiprocessing as mp
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from benchmark.data import format as fmt
+from benchmark.data.paths import load_tier_config
+from benchmark.errors import BenchmarkError
+
+GENERATOR_FILE = "generator.json"
+Simulate = Callable[[Any, int], Any]
+
+
+def scene_dir_name(index: int) -> str:
+    return f"scene_{index:04d}"
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """A JSON-safe dict of a (dataclass) generator config, stored in dataset.json."""
+    raw = dataclasses.asdict(config) if dataclasses.is_dataclass(config) else dict(vars(config))
+    return json.loads(json.dumps(raw, default=list))
+
+
+def _set_gl_backend() -> None:
+    """Pick the headless MuJoCo backend (EGL, else OSMesa) before anything imports mujoco."""
+    from benchmark.sim.gl import select_gl_backend
+    select_gl_backend()
+
+
+def _default_simulate() -> Simulate:
+    _set_gl_backend()
+    from benchmark.sim.simulate import simulate_scene
+    return simulate_scene
+
+
+def _build_scene(args: tuple[Any, int, str, Simulate | None]) -> tuple[int, float]:
+    config, index, scenes_root, simulate = args
+    sim = simulate or _default_simulate()
+    t0 = time.perf_counter()
+    result = sim(config, index)
+    fmt.write_scene(result, Path(scenes_root) / scene_dir_name(index))
+    return index, time.perf_counter() - t0
+
+
+def _check_generator(out_dir: Path, config: dict[str, Any]) -> None:
+    """Refuse to resume a folder that was started with a different generator config."""
+    path = out_dir / GENERATOR_FILE
+    if path.exists():
+        stored = json.loads(path.read_text())
+        if stored != config:
+            diff = sorted(k for k in set(stored) | set(config) if stored.get(k) != config.get(k))
+            raise BenchmarkError(f"{out_dir} was started with a different generator config "
+                                 f"(differs in {', '.join(diff)}); use another folder or delete it")
+    else:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fmt.write_json_atomic(path, config)
+
+
+def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tuple[int, int] | None = None,
+                     progress: bool = True, simulate: Simulate | None = None) -> Path:
+    """Simulate the scenes of ``config`` (those with index % n == k for ``shard=(k, n)``) into ``out_dir``.
+
+    Without a shard the dataset is assembled at the end; with one, call ``merge_shards`` once every
+    shard is done. ``simulate`` replaces ``benchmark.sim.simulate.simulate_scene`` (it must be picklable).
+    """
+    out_dir = Path(out_dir)
+    cfg = config_to_dict(config)
+    if (out_dir / fmt.META_FILE).exists():
+        stored = json.loads((out_dir / fmt.META_FILE).read_text()).get("generator")
+        if stored != cfg:
+            raise BenchmarkError(f"{out_dir} already holds a dataset made with a different generator config")
+        return out_dir
+    if workers < 1:
+        raise BenchmarkError(f"workers must be >= 1, got {workers}")
+    if shard is not None:
+        k, n = shard
+        if not (n >= 1 and 0 <= k < n):
+            raise BenchmarkError(f"shard must be (k, n) with 0 <= k < n, got {shard}")
+    _check_generator(out_dir, cfg)
+    scenes_root = out_dir / "scenes"
+    scenes_root.mkdir(exist_ok=True)
+    indices = [i for i in range(int(config.num_scenes)) if shard is None or i % shard[1] == shard[0]]
+    for i in indices:  # leftovers of a killed run; finished scene folders are never touched
+        stale = scenes_root / (scene_dir_name(i) + ".tmp")
+        if stale.exists():
+            shutil.rmtree(stale)
+    todo = [i for i in indices if not (scenes_root / scene_dir_name(i)).is_dir()]
+    jobs = [(config, i, str(scenes_root), simulate) for i in todo]
+    bar = tqdm(total=len(indices), initial=len(indices) - len(todo), desc=f"simulate {cfg.get('name', '')}",
+               unit="scene", disable=not progress)
+    if workers == 1 or len(jobs) <= 1:
+        for job in jobs:
+            _build_scene(job)
+            bar.update()
+    else:
+        # spawn: a fresh interpreter per worker, so each sets MUJOCO_GL before mujoco/EGL load.
+        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            for _ in pool.imap_unordered(_build_scene, jobs):
+                bar.update()
+    bar.close()
+    if shard is not None:
+        return out_dir
+    return merge_shards(out_dir, progress=progress)
+
+
+def merge_shards(out_dir: Path, *, progress: bool = True) -> Path:
+    """Assemble the final dataset once every scene folder exists; otherwise name the missing ones."""
+    from benchmark.data.stats import format_statistics, label_statistics
+
+    out_dir = Path(out_dir)
+    if (out_dir / fmt.META_FILE).exists():
+        return out_dir
+    gen_path = out_dir / GENERATOR_FILE
+    if not gen_path.exists():
+        raise BenchmarkError(f"{out_dir} is not a generation folder: {gen_path} is missing")
+    cfg = json.loads(gen_path.read_text())
+    scenes_root = out_dir / "scenes"
+    dirs = [scenes_root / scene_dir_name(i) for i in range(int(cfg["num_scenes"]))]
+    missing = [d.name for d in dirs if not d.is_dir()]
+    if missing:
+        shown = ", ".join(missing[:10]) + (f" and {len(missing) - 10} more" if len(missing) > 10 else "")
+        raise BenchmarkError(f"cannot merge {out_dir}: {len(missing)} of {len(dirs)} scenes missing ({shown})")
+    fmt.assemble(out_dir, dirs, name=str(cfg.get("name", out_dir.name)), generator=cfg,
+                 seed=int(cfg.get("seed", 0)), statistics_fn=lambda ds: label_statistics(ds, None))
+    shutil.rmtree(scenes_root)
+    gen_path.unlink()
+    if progress:
+        meta = json.loads((out_dir / fmt.META_FILE).read_text())
+        print(format_statistics(meta["statistics"], title=f"{meta['name']}: {meta['counts']}"))
+    return out_dir
+
+
+def ensure_dataset(tier: str, data_root: Path, *, workers: int) -> Path:
+    """The tier's dataset folder: generated when missing (saying so), validated when present."""
+    from benchmark.sim.config import SynthConfig
+
+    tier_cfg = load_tier_config(tier)
+    config = SynthConfig.from_dict(tier_cfg["generator"])
+    out = Path(data_root) / tier
+    if (out / fmt.META_FILE).exists():
+        ds = fmt.open_dataset(out)
+        if ds.meta["generator"] != config_to_dict(config):
+            raise BenchmarkError(f"dataset {out} was made with a different generator config than "
+                                 f"benchmark/conf/data/{tier}.yaml; delete it to regenerate")
+        return out
+    print(f"dataset {tier} not found at {out}: generating it ({config.num_scenes} scenes, {workers} workers)")
+    return generate_dataset(config, out, workers=workers)

@@ -1,0 +1,44 @@
+"""Where datasets live and which tiers exist (the tier configs ship in benchmark/conf/data/)."""
+from __future__ import annotations
+
+import os
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from benchmark.errors import BenchmarkError, unknown_name
+
+DATA_ENV = "COPILOT_BENCH_DATA"
+
+
+def resolve_data_root(override: str | None) -> Path:
+    """The data folder: an explicit override, else $COPILOT_BENCH_DATA, else ./data."""
+    if override:
+        return Path(override).expanduser()
+    env = os.environ.get(DATA_ENV)
+    return Path(env).expanduser() if env else Path("data")
+
+
+def _tier_dir() -> Any:
+    return resources.files("benchmark") / "conf" / "data"
+
+
+def tier_names() -> list[str]:
+    folder = _tier_dir()
+    if not folder.is_dir():
+        return []
+    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def load_tier_config(name: str) -> dict[str, Any]:
+    """Read ``benchmark/conf/data/<name>.yaml``; an unknown tier lists the valid ones."""
+    names = tier_names()
+    if name not in names:
+        raise unknown_name("dataset", name, names)
+    text = (_tier_dir() / f"{name}.yaml").read_text()
+    cfg = yaml.safe_load(text)
+    if not isinstance(cfg, dict) or "generator" not in cfg:
+        raise BenchmarkError(f"benchmark/conf/data/{name}.yaml has no 'generator' section")
+    return cfg

@@ -1,0 +1,165 @@
+"""Versioned split files (``splits/<tier>.v1.json``): sequence ids per subset, tied to one dataset.
+
+A split records the labels hash of the dataset it was made from, so applying it to any other
+dataset (a changed generator, another tier) fails loudly instead of silently mixing subsets.
+
+Make or refresh a split after (re)generating a tier::
+
+    python -m benchmark.data.splits make synth_tiny [--data-root DIR] [--seed 0]
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmark.constants import SUBSETS
+from benchmark.data.format import Dataset, open_dataset, write_bytes_atomic
+from benchmark.data.paths import resolve_data_root
+from benchmark.errors import BenchmarkError, unknown_name
+
+SPLIT_VERSION = 1
+DEFAULT_SEED = 0
+UNSEEN_SCENE_SHARE = 0.2
+#: Shares of the remaining scenes' sequences.
+SEQUENCE_SHARES = {"train": 0.7, "val": 0.1, "test_unseen_motions": 0.2}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Split:
+    tier: str
+    version: int
+    dataset_name: str
+    labels_sha256: str
+    subsets: dict[str, list[str]]
+    sha256: str  # of the file's bytes, recorded in run results
+    path: Path
+
+    def subset(self, name: str) -> list[str]:
+        if name not in self.subsets:
+            raise unknown_name("subset", name, self.subsets)
+        return self.subsets[name]
+
+
+def split_file_name(tier: str) -> str:
+    return f"{tier}.v{SPLIT_VERSION}.json"
+
+
+def _splits_dir() -> Path:
+    """The shipped split folder; a source checkout whose editable install predates the
+    ``benchmark.splits`` package mapping falls back to the repository's ``splits/``."""
+    try:
+        return Path(str(resources.files("benchmark.splits")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[2] / "splits"
+
+
+def read_split(path: Path) -> Split:
+    """Parse and check one split file (any location)."""
+    try:
+        raw = path.read_bytes()
+        d = json.loads(raw)
+        subsets = {k: [str(s) for s in d["subsets"][k]] for k in SUBSETS}
+        split = Split(tier=str(d["tier"]), version=int(d["version"]), dataset_name=str(d["dataset"]),
+                      labels_sha256=str(d["labels_sha256"]), subsets=subsets,
+                      sha256=hashlib.sha256(raw).hexdigest(), path=path)
+    except FileNotFoundError:
+        raise BenchmarkError(f"split file missing: {path}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as e:
+        raise BenchmarkError(f"malformed split file {path}: {type(e).__name__} {e}") from None
+    seen: dict[str, str] = {}
+    for name, ids in subsets.items():
+        for s in ids:
+            if s in seen:
+                raise BenchmarkError(f"malformed split file {path}: sequence {s!r} in both {seen[s]} and {name}")
+            seen[s] = name
+    return split
+
+
+def load_split(tier: str) -> Split:
+    """The committed split of ``tier``; an unknown tier lists the tiers that have one."""
+    folder = _splits_dir()
+    suffix = f".v{SPLIT_VERSION}.json"
+    valid = sorted(p.name[: -len(suffix)] for p in folder.glob(f"*{suffix}"))
+    if tier not in valid:
+        raise unknown_name("split tier", tier, valid)
+    return read_split(folder / split_file_name(tier))
+
+
+def check_split_matches(split: Split, dataset: Dataset) -> None:
+    """Fail unless ``split`` was made from exactly this dataset's labels."""
+    if split.labels_sha256 != dataset.labels_sha256:
+        raise BenchmarkError(
+            f"split {split.path.name} (made for dataset {split.dataset_name!r}, labels sha256 "
+            f"{split.labels_sha256[:12]}) does not match dataset {dataset.name!r} at {dataset.path} "
+            f"(labels sha256 {dataset.labels_sha256[:12]}); regenerate the split with "
+            f"`python -m benchmark.data.splits make {dataset.name}`")
+
+
+def _cut(ids: list[str], shares: dict[str, float]) -> dict[str, list[str]]:
+    """Divide ``ids`` by ``shares`` (largest remainder), keeping every subset non-empty when possible."""
+    n = len(ids)
+    raw = {k: v * n for k, v in shares.items()}
+    counts = {k: int(np.floor(x)) for k, x in raw.items()}
+    for k in sorted(raw, key=lambda k: raw[k] - counts[k], reverse=True)[: n - sum(counts.values())]:
+        counts[k] += 1
+    for k in counts:  # borrow from the largest subset so small tiers still have every subset
+        if counts[k] == 0 and n >= len(shares):
+            donor = max(counts, key=counts.get)
+            counts[donor] -= 1
+            counts[k] += 1
+    out, at = {}, 0
+    for k in shares:
+        out[k] = sorted(ids[at: at + counts[k]])
+        at += counts[k]
+    return out
+
+
+def make_split(dataset: Dataset, seed: int = DEFAULT_SEED) -> dict[str, Any]:
+    """A split dict: ~20 % of scenes unseen, the rest's sequences 70/10/20, from ``seed`` only."""
+    rng = np.random.default_rng(seed)
+    scenes = sorted(dataset.sequences["scene_id"].unique())
+    if len(scenes) < 2:
+        raise BenchmarkError(f"dataset {dataset.name!r} has {len(scenes)} scene(s); a split needs at least 2")
+    order = [scenes[i] for i in rng.permutation(len(scenes))]
+    n_unseen = max(1, int(round(UNSEEN_SCENE_SHARE * len(scenes))))
+    unseen = set(order[:n_unseen])
+    seqs = dataset.sequences.sort_values("sequence_id")
+    held = sorted(seqs.loc[seqs["scene_id"].isin(unseen), "sequence_id"])
+    rest = list(seqs.loc[~seqs["scene_id"].isin(unseen), "sequence_id"])
+    rest = [rest[i] for i in rng.permutation(len(rest))]
+    subsets = {**_cut(rest, SEQUENCE_SHARES), "test_unseen_scenes": held}
+    return {"tier": dataset.name, "version": SPLIT_VERSION, "dataset": dataset.name, "seed": seed,
+            "labels_sha256": dataset.labels_sha256, "unseen_scenes": sorted(unseen),
+            "subsets": {k: subsets[k] for k in SUBSETS}}
+
+
+def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | None = None) -> Path:
+    """Make the split of ``dataset`` and write it as ``<folder>/<tier>.v1.json`` (default: splits/)."""
+    path = (folder or _splits_dir()) / split_file_name(dataset.name)
+    write_bytes_atomic(path, (json.dumps(make_split(dataset, seed), indent=1) + "\n").encode())
+    return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmark.data.splits")
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    mk = sub.add_parser("make", help="write splits/<tier>.v1.json from the generated dataset")
+    mk.add_argument("tier")
+    mk.add_argument("--data-root", default=None)
+    mk.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    args = parser.parse_args(argv)
+    ds = open_dataset(resolve_data_root(args.data_root) / args.tier)
+    path = write_split(ds, seed=args.seed)
+    split = read_split(path)
+    print(f"wrote {path}: " + ", ".join(f"{k}={len(v)}" for k, v in split.subsets.items()))
+
+
+if __name__ == "__main__":
+    main()

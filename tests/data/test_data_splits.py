@@ -1,0 +1,76 @@
+"""Split files: proportions, determinism, hashes, mismatch and name errors."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from benchmark.constants import SUBSETS
+from benchmark.data.format import Dataset
+from benchmark.data.splits import Split, check_split_matches, load_split, make_split, read_split, write_split
+from benchmark.errors import BenchmarkError
+
+
+def test_subsets_partition_sequences(fake_dataset: Dataset, fake_split: Split) -> None:
+    ids = [s for name in SUBSETS for s in fake_split.subsets[name]]
+    assert sorted(ids) == sorted(fake_dataset.sequences["sequence_id"])
+    assert all(fake_split.subsets[name] for name in SUBSETS)
+    seq_scene = dict(zip(fake_dataset.sequences["sequence_id"], fake_dataset.sequences["scene_id"]))
+    unseen = {seq_scene[s] for s in fake_split.subsets["test_unseen_scenes"]}
+    seen = {seq_scene[s] for n in ("train", "val", "test_unseen_motions") for s in fake_split.subsets[n]}
+    assert len(unseen) == 1 and not unseen & seen  # 20 % of 5 scenes
+    check_split_matches(fake_split, fake_dataset)
+
+
+def test_deterministic(fake_dataset: Dataset) -> None:
+    assert make_split(fake_dataset, 0) == make_split(fake_dataset, 0)
+    assert make_split(fake_dataset, 0)["subsets"] != make_split(fake_dataset, 1)["subsets"]
+
+
+def test_file_hash(fake_split: Split) -> None:
+    import hashlib
+    assert fake_split.sha256 == hashlib.sha256(fake_split.path.read_bytes()).hexdigest()
+
+
+def test_mismatch_names_both(fake_dataset: Dataset, fake_split: Split) -> None:
+    other = dataclasses.replace(fake_split, labels_sha256="0" * 64, dataset_name="synth_small")
+    with pytest.raises(BenchmarkError, match=r"made for dataset 'synth_small', labels sha256 000000000000\).*"
+                                             rf"dataset 'fake_tiny'.*{fake_dataset.labels_sha256[:12]}"):
+        check_split_matches(other, fake_dataset)
+
+
+def test_unknown_subset(fake_split: Split) -> None:
+    with pytest.raises(BenchmarkError, match="unknown subset 'tran'. Did you mean 'train'"):
+        fake_split.subset("tran")
+
+
+def test_unknown_tier() -> None:
+    with pytest.raises(BenchmarkError, match="unknown split tier 'synth_nope'"):
+        load_split("synth_nope")
+
+
+def test_malformed_file(fake_split: Split, tmp_path: Path) -> None:
+    d = json.loads(fake_split.path.read_text())
+    del d["subsets"]["val"]
+    (tmp_path / "x.v1.json").write_text(json.dumps(d))
+    with pytest.raises(BenchmarkError, match="malformed split file .*x.v1.json: KeyError 'val'"):
+        read_split(tmp_path / "x.v1.json")
+    d = json.loads(fake_split.path.read_text())
+    d["subsets"]["val"].append(d["subsets"]["train"][0])
+    (tmp_path / "x.v1.json").write_text(json.dumps(d))
+    with pytest.raises(BenchmarkError, match="in both train and val"):
+        read_split(tmp_path / "x.v1.json")
+    with pytest.raises(BenchmarkError, match="split file missing"):
+        read_split(tmp_path / "none.v1.json")
+
+
+def test_write_names_file_by_tier(fake_dataset: Dataset, tmp_path: Path) -> None:
+    assert write_split(fake_dataset, folder=tmp_path).name == "fake_tiny.v1.json"
+
+
+def test_committed_synth_tiny_split() -> None:
+    split = load_split("synth_tiny")
+    assert split.tier == "synth_tiny" and split.version == 1 and len(split.labels_sha256) == 64
+    assert all(split.subsets[name] for name in SUBSETS)
