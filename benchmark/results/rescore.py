@@ -22,18 +22,11 @@ def _labels_and_loader(cfg: DictConfig, *, views: list[str] | None = None):
     return data.labels_frame(), data
 
 
-def _maps_beside(predictions: Path) -> np.ndarray | None:
-    path = predictions.parent / "maps.npy"
-    if not path.exists():
-        return None
-    try:
-        return np.load(path, mmap_mode="r")
-    except (ValueError, OSError) as exc:
-        raise BenchmarkError(f"corrupt map file {path}: {exc}") from None
+def _kl_from_maps(data, maps: np.ndarray, order: np.ndarray, chunk: int = 64):
+    """Per-window KL terms of saved maps against the loader's targets, streamed in chunks.
 
-
-def _kl_from_maps(data, maps: np.ndarray, chunk: int = 64):
-    """Per-window KL terms of saved maps against the loader's targets, streamed in chunks."""
+    ``order[i]`` is the row of ``maps`` that belongs to the loader's item ``i``.
+    """
     from benchmark.metrics import KLTerms, kl_terms
 
     n = len(data)
@@ -41,9 +34,10 @@ def _kl_from_maps(data, maps: np.ndarray, chunk: int = 64):
     count = np.zeros(n, dtype=np.int64)
     for start in range(0, n, chunk):
         idx = range(start, min(start + chunk, n))
-        target = np.stack([data.target_map(i)[0] for i in idx])
-        valid = np.stack([data.target_map(i)[1] for i in idx])
-        terms = kl_terms(target, np.asarray(maps[start:start + len(idx)], dtype=np.float32), valid)
+        pairs = [data.heatmaps(i) for i in idx]
+        target = np.stack([m.numpy() for m, _ in pairs])
+        valid = np.stack([v.numpy() for _, v in pairs])
+        terms = kl_terms(target, np.asarray(maps[order[start:start + len(idx)]], dtype=np.float32), valid)
         total[start:start + len(idx)] = terms.sum
         count[start:start + len(idx)] = terms.count
     return KLTerms(sum=total, count=count)
@@ -53,8 +47,11 @@ def _load(cfg: DictConfig, path: str | Path):
     from benchmark.results.scoring import read_predictions, validate_predictions
 
     predictions_path = Path(path)
-    predictions = read_predictions(predictions_path)
-    maps = _maps_beside(predictions_path)
+    folder = predictions_path if predictions_path.is_dir() else predictions_path.parent
+    try:
+        predictions, maps = read_predictions(folder)
+    except (ValueError, OSError) as exc:  # unreadable parquet or a truncated maps.npy
+        raise BenchmarkError(f"cannot read predictions in {folder}: {exc}") from None
     views = _views_of_maps(maps)
     labels, data = _labels_and_loader(cfg, views=views)
     map_shape = None if maps is None else (len(labels), len(views), *maps.shape[2:])
@@ -78,7 +75,7 @@ def score_command(cfg: DictConfig) -> str:
     if not cfg.predictions:
         raise BenchmarkError("score needs a predictions file: score PREDICTIONS split=... [data=...]")
     path, predictions, maps, labels, data = _load(cfg, cfg.predictions)
-    kl = None if maps is None else _kl_from_maps(data, maps)
+    kl = None if maps is None else _kl_from_maps(data, maps, predictions.index.to_numpy())
     scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
     payload = {"predictions": str(path), "split": cfg.split.name, "data": cfg.data.name, "counts": scores.counts,
                "metrics": {k: (None if v is None else vars(v)) for k, v in scores.metrics.items()}}
@@ -92,7 +89,7 @@ def score_command(cfg: DictConfig) -> str:
 
 
 def compare_command(cfg: DictConfig) -> str:
-    from benchmark.metrics import paired_bootstrap
+    from benchmark.results.scoring import paired_bootstrap
 
     if not cfg.predictions or not cfg.other:
         raise BenchmarkError("compare needs two prediction files: compare A other=B split=...")

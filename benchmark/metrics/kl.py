@@ -1,0 +1,71 @@
+"""Heatmap KL of DESIGN §3, kept as per-window sums and counts.
+
+Returning sums and counts per window (instead of one mean) lets the runner stream maps in
+chunks and lets the bootstrap resample whole sequences: the mean over a resample is the
+ratio of the resampled sums.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from benchmark.errors import BenchmarkError
+
+#: Saliency-benchmark epsilon (DESIGN §3).
+KL_EPS = 1e-7
+
+
+@dataclass(frozen=True, kw_only=True)
+class KLTerms:
+    """Per-window KL sum over its non-empty maps (``sum`` [N]) and how many there were (``count`` [N])."""
+
+    sum: np.ndarray
+    count: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.sum.shape != self.count.shape or self.sum.ndim != 1:
+            raise BenchmarkError(
+                f"KLTerms need 1-D sum and count of equal length, got {self.sum.shape} and {self.count.shape}"
+            )
+
+    def __len__(self) -> int:
+        return len(self.sum)
+
+    @staticmethod
+    def concat(parts: Sequence[KLTerms]) -> KLTerms:
+        """Join the terms of consecutive chunks (in window order)."""
+        if not parts:
+            return KLTerms(sum=np.zeros(0), count=np.zeros(0, dtype=np.int64))
+        return KLTerms(
+            sum=np.concatenate([p.sum for p in parts]),
+            count=np.concatenate([p.count for p in parts]),
+        )
+
+    def take(self, order: np.ndarray) -> KLTerms:
+        """Reorder (or subset) the windows."""
+        return KLTerms(sum=self.sum[order], count=self.count[order])
+
+
+def kl_terms(target: np.ndarray, pred: np.ndarray, valid: np.ndarray) -> KLTerms:
+    """KL(target ‖ pred) = Σ y·log(ε + y/(ŷ+ε)) per (window, view, frame) map, summed per window.
+
+    ``target``/``pred`` are [N, V, T, H, W]; ``valid`` [N, V, T] marks maps that exist. A map
+    counts only when it is valid *and* its target is non-empty (an all-zero target means no
+    touched point was visible, so there is nothing to localise).
+    """
+    if target.shape != pred.shape or target.ndim != 5:
+        raise BenchmarkError(
+            f"heatmap target and prediction must both be [N, V, T, H, W]; got {target.shape} and {pred.shape}"
+        )
+    if valid.shape != target.shape[:3]:
+        raise BenchmarkError(f"heatmap valid mask must be {target.shape[:3]} ([N, V, T]); got {valid.shape}")
+    y = target.astype(np.float64, copy=False)
+    y_hat = pred.astype(np.float64, copy=False)
+    per_map = (y * np.log(KL_EPS + y / (y_hat + KL_EPS))).sum(axis=(3, 4))
+    counted = valid.astype(bool) & (y.sum(axis=(3, 4)) > 0)
+    return KLTerms(
+        sum=np.where(counted, per_map, 0.0).sum(axis=(1, 2)),
+        count=counted.sum(axis=(1, 2)).astype(np.int64),
+    )

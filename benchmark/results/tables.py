@@ -1,0 +1,349 @@
+"""The paper's tables (1, 2 and the supplement's P/R/F1 tables) from result files only.
+
+Results are grouped by (dataset name, protocol) into ``out_root/<dataset>/<protocol>/``;
+each table is written as Markdown, LaTeX and CSV, with the paper's published number in a
+"paper" row under each measured row, and the PR/reliability plots beside them. Output is
+deterministic (sorted inputs, no timestamps) so regenerating is byte-for-byte identical.
+
+Choices (see docs/metrics.md):
+- Results of one group must share the dataset's labels hash and, per split, the split
+  file's sha256; otherwise the numbers are not comparable and building fails naming both
+  hashes and files.
+- Two results for the same (row, split) are an error unless they have the same run_id
+  (the same run found twice, e.g. in its run folder and in a leaderboard) — silently
+  picking one would hide a rerun.
+- The ``prior`` floor row matches the ``prior`` adapter whatever its views/modality/map.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import shutil
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+from benchmark.errors import BenchmarkError
+from benchmark.results import plots
+from benchmark.results.schema import SPLITS, RAW_METRICS, ResultRecord, load_result
+
+RESULT_FILE = "result.json"
+PAPER_REFERENCE = "paper_reference.csv"
+PRIOR_MODEL = "prior"
+MISSING = "—"
+UNDEFINED = "n/a"
+SPLIT_SHORT: dict[str, str] = {"unseen_motions": "M", "unseen_scenes": "M&S"}
+SPLIT_TITLE: dict[str, str] = {"unseen_motions": "Unseen Motions", "unseen_scenes": "Unseen Motions & Scenes"}
+METRIC_TITLE: dict[str, str] = {"col_acc": "Col", "kl": "KL"} | {
+    f"{kind}@{n}": f"{title}@{n}" for kind, title in (("f1", "F1"), ("prec", "Prec"), ("rec", "Rec")) for n in (4, 6, 10)
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class RowKey:
+    """Which runs fill a table row: adapter name, views ("root"/"all"/"a+b"), modality, map head."""
+
+    model: str
+    views: str
+    modality: str
+    map: bool
+
+    @property
+    def text(self) -> str:
+        """File-name-safe key, e.g. ``copilot_4d_stv_full-all-rgb-map``."""
+        return f"{self.model}-{self.views}-{self.modality}-{'map' if self.map else 'nomap'}"
+
+    @staticmethod
+    def of(record: ResultRecord) -> RowKey:
+        m = record.model
+        return RowKey(model=m.name, views=m.views_key, modality=m.modality, map=m.map)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Row:
+    key: RowKey
+    labels: tuple[str, ...]
+
+
+@dataclass(frozen=True, kw_only=True)
+class TableSpec:
+    name: str
+    caption: str
+    label_headers: tuple[str, ...]
+    rows: tuple[Row, ...]
+    metrics: tuple[str, ...]
+
+
+def _key(model: str, views: str, modality: str, map_on: bool) -> RowKey:
+    return RowKey(model=model, views=views, modality=modality, map=map_on)
+
+
+BASELINE_ROWS: tuple[Row, ...] = (
+    Row(key=_key("time2col", "root", "rgb", True), labels=("Time2Col", "Root", "-")),
+    Row(key=_key("copilot_3d_st", "root", "rgb", True), labels=("COPILOT", "Root", "3D ST")),
+    Row(key=_key("copilot_3d_st", "all", "rgb", True), labels=("COPILOT", "All", "3D ST")),
+    Row(key=_key("copilot_4d_stv_div", "all", "rgb", True), labels=("COPILOT", "All", "4D STV Div")),
+    Row(key=_key("copilot_4d_stv_full", "all", "rgb", True), labels=("COPILOT", "All", "4D STV Full")),
+)
+ABLATION_ROWS: tuple[Row, ...] = (
+    Row(key=_key("copilot_3d_st", "root", "rgb", False), labels=("Root", "RGB", "no")),
+    Row(key=_key("copilot_3d_st", "root", "rgb", True), labels=("Root", "RGB", "yes")),
+    Row(key=_key("copilot_4d_stv_full", "all", "rgb", False), labels=("All", "RGB", "no")),
+    Row(key=_key("copilot_4d_stv_full", "all", "rgb", True), labels=("All", "RGB", "yes")),
+    Row(key=_key("copilot_4d_stv_full", "all", "depth", True), labels=("All", "Depth", "yes")),
+)
+_BASE = ("Method", "Views", "Attention")
+_ABL = ("Views", "Modality", "Map")
+
+
+def _resolutions(kind: str) -> tuple[str, ...]:
+    return tuple(f"{kind}@{n}" for n in (4, 6, 10))
+
+
+TABLES: tuple[TableSpec, ...] = (
+    TableSpec(name="table1", caption="Table 1: comparison with baselines", label_headers=_BASE,
+              rows=BASELINE_ROWS, metrics=("col_acc", *_resolutions("f1"), "kl")),
+    TableSpec(name="table2", caption="Table 2: ablation study", label_headers=_ABL,
+              rows=ABLATION_ROWS, metrics=("col_acc", "f1@10")),
+    TableSpec(name="supp_base_prec", caption="Supplement: baselines, precision", label_headers=_BASE,
+              rows=BASELINE_ROWS, metrics=_resolutions("prec")),
+    TableSpec(name="supp_base_rec", caption="Supplement: baselines, recall", label_headers=_BASE,
+              rows=BASELINE_ROWS, metrics=_resolutions("rec")),
+    TableSpec(name="supp_ablation_f1", caption="Supplement: ablation, F1", label_headers=_ABL,
+              rows=ABLATION_ROWS, metrics=_resolutions("f1")),
+    TableSpec(name="supp_ablation_prec", caption="Supplement: ablation, precision", label_headers=_ABL,
+              rows=ABLATION_ROWS, metrics=_resolutions("prec")),
+    TableSpec(name="supp_ablation_rec", caption="Supplement: ablation, recall", label_headers=_ABL,
+              rows=ABLATION_ROWS, metrics=_resolutions("rec")),
+)
+
+
+@cache
+def paper_reference() -> dict[tuple[str, str, str, str], float]:
+    """(table, row key, split, metric) -> the paper's number, in the paper's units (%, KL raw)."""
+    text = resources.files("benchmark.results").joinpath(PAPER_REFERENCE).read_text()
+    return {(r["table"], r["row"], r["split"], r["metric"]): float(r["value"]) for r in csv.DictReader(io.StringIO(text))}
+
+
+def collect_results(sources: Sequence[Path]) -> list[Path]:
+    """Result files under ``sources``: run folders' ``result.json`` (recursively) and
+    ``leaderboards/<dataset>/<protocol>/results/*.json``; a file source is taken as is."""
+    found: set[Path] = set()
+    for source in sources:
+        if source.is_file():
+            found.add(source.resolve())
+        elif source.is_dir():
+            found.update(p.resolve() for p in source.rglob(RESULT_FILE))
+            found.update(p.resolve() for p in source.rglob("results/*.json"))
+        else:
+            raise BenchmarkError(f"result source {source} does not exist (give run folders, leaderboards or result files)")
+    return sorted(found)
+
+
+def publish_result(result_file: Path, leaderboard_root: Path) -> Path:
+    """Copy one result to ``<root>/<dataset>/<protocol>/results/<row-key>__<split>.json``."""
+    record = load_result(result_file)
+    target = leaderboard_root / record.data.name / record.protocol / "results" / f"{RowKey.of(record).text}__{record.split.name}.json"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if target.resolve() != result_file.resolve():
+        shutil.copyfile(result_file, target)
+    return target
+
+
+def _check_comparable(records: list[ResultRecord]) -> None:
+    first = records[0]
+    for r in records[1:]:
+        if r.data.labels_hash != first.data.labels_hash:
+            raise BenchmarkError(
+                f"results of dataset {first.data.name!r} disagree on labels_hash: {first.data.labels_hash} "
+                f"({first.source}) vs {r.data.labels_hash} ({r.source}); they cannot share a table"
+            )
+    by_split: dict[str, ResultRecord] = {}
+    for r in records:
+        seen = by_split.setdefault(r.split.name, r)
+        if seen.split.sha256 != r.split.sha256:
+            raise BenchmarkError(
+                f"results for split {r.split.name!r} come from different split files: sha256 {seen.split.sha256} "
+                f"({seen.source}) vs {r.split.sha256} ({r.source}); they cannot share a table"
+            )
+
+
+def _index(records: list[ResultRecord]) -> dict[tuple[RowKey, str], ResultRecord]:
+    index: dict[tuple[RowKey, str], ResultRecord] = {}
+    for r in records:
+        slot = (RowKey.of(r), r.split.name)
+        seen = index.setdefault(slot, r)
+        if seen.run_id != r.run_id:
+            raise BenchmarkError(
+                f"two results for row {slot[0].text} on {slot[1]}: run {seen.run_id} ({seen.source}) and "
+                f"run {r.run_id} ({r.source}); keep one (publish_result replaces a leaderboard entry)"
+            )
+    return index
+
+
+def _prior_rows(index: dict[tuple[RowKey, str], ResultRecord]) -> tuple[Row, ...]:
+    keys = sorted({k for k, _ in index if k.model == PRIOR_MODEL}, key=lambda k: k.text)
+    return tuple(Row(key=k, labels=(f"Prior ({k.views}, {k.modality})" if len(keys) > 1 else "Prior (floor)",)) for k in keys)
+
+
+def _format(metric: str, value: float | None) -> str:
+    if value is None:
+        return UNDEFINED
+    return f"{value:.2f}" if metric in RAW_METRICS else f"{100 * value:.1f}"
+
+
+def _cell(record: ResultRecord | None, metric: str) -> str:
+    if record is None:
+        return MISSING
+    m = record.metrics.get(metric)
+    if m is None:
+        return UNDEFINED
+    if m.ci_low is None or m.ci_high is None:
+        return _format(metric, m.value)
+    return f"{_format(metric, m.value)} [{_format(metric, m.ci_low)}, {_format(metric, m.ci_high)}]"
+
+
+def _wall(record: ResultRecord | None) -> str:
+    if record is None:
+        return MISSING
+    parts = [t for t in (record.timing.train_wall_s, record.timing.eval_wall_s) if t is not None]
+    return f"{sum(parts):.0f}" if parts else UNDEFINED
+
+
+@dataclass(frozen=True, kw_only=True)
+class _Line:
+    labels: tuple[str, ...]
+    source: str
+    cells: tuple[str, ...]
+
+
+def _lines(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> list[_Line]:
+    paper = paper_reference()
+    width = len(spec.label_headers)
+    lines = []
+    for row in (*spec.rows, *_prior_rows(index)):
+        labels = row.labels + ("",) * (width - len(row.labels))
+        measured: list[str] = []
+        published: list[str] = []
+        for split in SPLITS:
+            record = index.get((row.key, split))
+            measured += [_cell(record, m) for m in spec.metrics] + [_wall(record)]
+            published += [
+                f"{paper[(spec.name, row.key.text, split, m)]:{'.2f' if m in RAW_METRICS else '.1f'}}"
+                if (spec.name, row.key.text, split, m) in paper else MISSING
+                for m in spec.metrics
+            ] + [""]
+        lines.append(_Line(labels=labels, source="measured", cells=tuple(measured)))
+        if row.key.model != PRIOR_MODEL:
+            lines.append(_Line(labels=("",) * width, source="paper", cells=tuple(published)))
+    return lines
+
+
+def _headers(spec: TableSpec) -> list[str]:
+    titles = [*(METRIC_TITLE[m] for m in spec.metrics), "Wall s"]
+    return [*spec.label_headers, "Source", *(f"{t} ({SPLIT_SHORT[s]})" for s in SPLITS for t in titles)]
+
+
+def _preamble(spec: TableSpec, records: list[ResultRecord]) -> list[str]:
+    first = records[0]
+    hashes = {r.split.name: r.split.sha256 for r in records}
+    return [
+        f"Dataset `{first.data.name}` (labels {first.data.labels_hash[:12]}), protocol `{first.protocol}`; "
+        + "; ".join(f"{SPLIT_SHORT[s]} = {SPLIT_TITLE[s]} (split {hashes[s][:12]})" for s in SPLITS if s in hashes)
+        + ".",
+        "Cells: value [95 % sequence-bootstrap interval]; Col, Prec, Rec, F1 in %, KL raw. "
+        f"'paper' rows: the published numbers (COPILOT, ICCV 2023). {MISSING} = no result, {UNDEFINED} = undefined. "
+        "Wall s = train + eval seconds of the run.",
+    ]
+
+
+def _markdown(spec: TableSpec, lines: list[_Line], records: list[ResultRecord]) -> str:
+    headers = _headers(spec)
+    out = [f"## {spec.caption}", "", *_preamble(spec, records), "", "| " + " | ".join(headers) + " |",
+           "|" + "---|" * len(headers)]
+    for line in lines:
+        cells = [*line.labels, line.source, *line.cells]
+        if line.source == "paper":
+            cells = [f"*{c}*" if c else c for c in cells]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def _tex_escape(text: str) -> str:
+    for char, repl in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#"), ("—", "--")):
+        text = text.replace(char, repl)
+    return text
+
+
+def _latex(spec: TableSpec, lines: list[_Line]) -> str:
+    width = len(spec.label_headers) + 1
+    group = len(spec.metrics) + 1
+    cols = "l" * width + ("|" + "c" * group) * len(SPLITS)
+    split_heads = " & ".join(f"\\multicolumn{{{group}}}{{c}}{{{_tex_escape(SPLIT_TITLE[s])}}}" for s in SPLITS)
+    metric_heads = " & ".join([*(METRIC_TITLE[m] for m in spec.metrics), "Wall s"] * len(SPLITS))
+    out = [
+        f"% {spec.caption} (generated by benchmark.results.tables; do not edit)",
+        f"\\begin{{tabular}}{{{cols}}}", "\\toprule",
+        f"\\multicolumn{{{width}}}{{c}}{{}} & {split_heads} \\\\",
+        " & ".join(_tex_escape(h) for h in (*spec.label_headers, "Source")) + f" & {metric_heads} \\\\",
+        "\\midrule",
+    ]
+    for line in lines:
+        cells = [_tex_escape(c) for c in (*line.labels, line.source, *line.cells)]
+        if line.source == "paper":
+            cells = [f"\\textit{{{c}}}" if c else c for c in cells]
+        out.append(" & ".join(cells) + " \\\\")
+    out += ["\\bottomrule", "\\end{tabular}"]
+    return "\n".join(out) + "\n"
+
+
+def _csv(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> str:
+    """Long format, display units (% or raw KL), measured and paper values side by side."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["table", "row", "split", "metric", "value", "ci_low", "ci_high", "paper", "wall_s", "run_id"])
+    paper = paper_reference()
+    scale = {m: 1.0 if m in RAW_METRICS else 100.0 for m in spec.metrics}
+    for row in (*spec.rows, *_prior_rows(index)):
+        for split in SPLITS:
+            record = index.get((row.key, split))
+            for m in spec.metrics:
+                mv = record.metrics.get(m) if record else None
+                nums = [None if mv is None else getattr(mv, f) for f in ("value", "ci_low", "ci_high")]
+                wall = _wall(record)
+                writer.writerow([
+                    spec.name, row.key.text, split, m,
+                    *("" if v is None else f"{scale[m] * v:.6g}" for v in nums),
+                    paper.get((spec.name, row.key.text, split, m), ""),
+                    "" if wall in (MISSING, UNDEFINED) else wall,
+                    record.run_id if record else "",
+                ])
+    return buffer.getvalue()
+
+
+def build_tables(result_files: Sequence[Path], out_root: Path) -> list[Path]:
+    """Write every table (md, tex, csv) and the plots for each (dataset, protocol); return the paths."""
+    if not result_files:
+        raise BenchmarkError("no result files to build tables from (see collect_results)")
+    records = [load_result(Path(p)) for p in sorted({str(p) for p in result_files})]
+    groups: dict[tuple[str, str], list[ResultRecord]] = defaultdict(list)
+    for r in records:
+        groups[(r.data.name, r.protocol)].append(r)
+    written: list[Path] = []
+    for (dataset, protocol), group in sorted(groups.items()):
+        _check_comparable(group)
+        index = _index(group)
+        folder = out_root / dataset / protocol
+        folder.mkdir(parents=True, exist_ok=True)
+        unique = sorted({id(r): r for r in index.values()}.values(), key=lambda r: (RowKey.of(r).text, r.split.name))
+        for spec in TABLES:
+            lines = _lines(spec, index)
+            for suffix, text in (("md", _markdown(spec, lines, unique)), ("tex", _latex(spec, lines)), ("csv", _csv(spec, index))):
+                path = folder / f"{spec.name}.{suffix}"
+                path.write_text(text)
+                written.append(path)
+        written += plots.write_plots(unique, folder)
+    return written
