@@ -222,7 +222,7 @@ COMMANDS: dict[str, Callable] = {
     "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate, "score": _cmd_score,
     "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
     "avoid": _lazy("benchmark.avoid.command", "avoid_command"),
-    "predict": _lazy("benchmark.results.video", "predict_command"),
+    "predict": _lazy("benchmark.video.predict", "predict_command"),
     "figures": _lazy("benchmark.results.figures", "figures_command"),
 }
 

@@ -99,8 +99,10 @@ class DataContext:
 
 
 def prepare_data(cfg: DictConfig) -> DataContext:
-    from benchmark.data import ensure_dataset, load_split, open_dataset, resolve_data_root
-    from benchmark.data.splits import check_split_matches
+    from benchmark.data.format import open_dataset
+    from benchmark.data.generate import ensure_dataset
+    from benchmark.data.paths import resolve_data_root
+    from benchmark.data.splits import check_split_matches, load_split
 
     root = resolve_data_root(cfg.paths.data)
     folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers))
@@ -159,9 +161,17 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
 
 def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Mapping[str, str], *,
            resume_from: Path | None) -> tuple[torch.nn.Module, dict[str, Any]]:
+    import logging
+    import warnings
+
     import lightning as L
     from lightning.pytorch.callbacks import ModelCheckpoint
     from lightning.pytorch.loggers import CSVLogger
+
+    # Lightning's banners (GPU/TPU availability, tips) drown the progress bar on CPU runs.
+    for name in ("lightning.pytorch", "lightning.fabric", "lightning"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+    warnings.filterwarnings("ignore", message=r".*(LeafSpec|log_every_n_steps|does not have many workers).*")
 
     from benchmark.train.checkpoint import CHECKPOINT_NAME, save_model
     from benchmark.train.module import CollisionModule
@@ -275,7 +285,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
                               desc=f"evaluate {subset}")
     labels = loader.dataset.labels_frame()
     scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
-    write_predictions(eval_dir / "predictions.parquet", predictions)
+    write_predictions(eval_dir, predictions)
     if tmp_maps.exists():
         os.replace(tmp_maps, eval_dir / "maps.npy")
     atomic_write_bytes(eval_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
@@ -291,9 +301,9 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
                   "modality": model["modality"], "map": bool(model["map"]), "size": model["size"],
                   "num_parameters": int(train_record["num_parameters"])},
         "protocol": cfg.protocol.name,
-        "data": {"name": dataset.name, "version": dataset.meta.get("format_version"),
-                 "dataset_hash": dataset.meta.get("dataset_sha256"), "labels_hash": dataset.labels_sha256,
-                 "frames_hash": dataset.meta.get("frames_sha256")},
+        "data": {"name": dataset.name, "version": dataset.meta["format_version"],
+                 "dataset_hash": dataset.meta["sha256"]["dataset"], "labels_hash": dataset.labels_sha256,
+                 "frames_hash": dataset.meta["sha256"]["frames"]},
         "split": {"name": split_name(cfg), "subset": subset, "file": context.split.path.name,
                   "sha256": context.split.sha256},
         "counts": scores.counts,

@@ -1,0 +1,77 @@
+import pytest
+
+from benchmark.cli import _parse_shard, main
+from benchmark.errors import BenchmarkError
+
+
+def _fails(capsys, args, *fragments):
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("copilot-bench: error: ") and err.count("\n") == 1, err
+    for fragment in fragments:
+        assert fragment in err, err
+    return err
+
+
+def test_help_lists_commands(capsys):
+    main(["--help"])
+    out = capsys.readouterr().out
+    for command in ("run", "generate", "score", "tables", "profile", "avoid"):
+        assert f"  {command}" in out
+
+
+def test_unknown_command_suggests(capsys):
+    _fails(capsys, ["rnu"], "unknown command 'rnu'", "Did you mean 'run'?", "Valid:", "tables")
+
+
+def test_unknown_model_suggests_and_lists(capsys):
+    _fails(capsys, ["run", "model=copilot_4d_stv_ful"], "unknown model 'copilot_4d_stv_ful'",
+           "Did you mean 'copilot_4d_stv_full'?", "time2col", "prior")
+
+
+def test_unknown_split_protocol_dataset(capsys):
+    _fails(capsys, ["run", "split=unseen_scene"], "unknown split 'unseen_scene'", "unseen_scenes", "unseen_motions")
+    _fails(capsys, ["run", "protocol=gpu"], "unknown protocol 'gpu'", "cpu", "paper", "smoke")
+    _fails(capsys, ["run", "data=synth_medium"], "unknown dataset 'synth_medium'", "synth_small", "synth_tiny")
+    _fails(capsys, ["run", "experiment=paper_table3"], "unknown experiment 'paper_table3'", "paper_table1")
+
+
+def test_sweep_values_are_checked_each(capsys):
+    _fails(capsys, ["run", "-m", "model=time2col,copilot_3d"], "unknown model 'copilot_3d'")
+
+
+@pytest.mark.parametrize("text, expected", [(None, None), ("0/4", (0, 4)), ("3/4", (3, 4))])
+def test_parse_shard(text, expected):
+    assert _parse_shard(text) == expected
+
+
+@pytest.mark.parametrize("text, fragment", [("4/4", "0 <= k < n"), ("a/b", "not of the form k/n"), ("2", "k/n")])
+def test_parse_shard_errors(text, fragment):
+    with pytest.raises(BenchmarkError, match=fragment):
+        _parse_shard(text)
+
+
+def test_ls_adapters_and_protocols(capsys):
+    main(["ls", "adapters"])
+    out = capsys.readouterr().out
+    for name in ("copilot_4d_stv_full", "copilot_4d_stv_div", "copilot_3d_st", "time2col", "prior"):
+        assert name in out
+    main(["ls", "protocols"])
+    assert capsys.readouterr().out.split() == ["cpu", "paper", "smoke"]
+
+
+def test_ls_unknown_listing(capsys):
+    _fails(capsys, ["ls", "adaptors"], "unknown listing 'adaptors'", "Did you mean 'adapters'?")
+
+
+def test_validate_config_without_running(capsys, tmp_path):
+    main(["validate", "model=time2col", "split=unseen_motions", f"paths.runs={tmp_path}"])
+    out = capsys.readouterr().out
+    assert out.startswith("ok: model time2col") and "synth_small" in out
+    assert not any(tmp_path.iterdir())  # validating runs nothing and writes nothing
+
+
+def test_bad_shard_from_the_command_line(capsys, tmp_path):
+    _fails(capsys, ["generate", "data=synth_tiny", "shard=5/2", f"paths.data={tmp_path}"], "shard='5/2'")

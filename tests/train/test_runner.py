@@ -1,0 +1,111 @@
+"""End to end on a generated synth_tiny: run, reuse, resume, refuse, re-score."""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from benchmark.cli import main
+
+
+def _run(capsys, tiny_data_root, runs, *extra):
+    main(["run", "data=synth_tiny", "protocol=smoke", f"paths.data={tiny_data_root}", f"paths.runs={runs}",
+          "bootstrap.replicates=50", *extra])
+    out = capsys.readouterr().out.strip().splitlines()
+    return out
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory, tiny_data_root):
+    """One smoke training of the paper's model, evaluated on unseen scenes."""
+    runs = tmp_path_factory.mktemp("runs")
+    main(["run", "model=copilot_4d_stv_full", "split=unseen_scenes", "data=synth_tiny", "protocol=smoke",
+          f"paths.data={tiny_data_root}", f"paths.runs={runs}", "bootstrap.replicates=50"])
+    (folder,) = [p.parent for p in runs.rglob("result.json")]
+    return runs, folder
+
+
+def test_run_folder_has_everything(finished):
+    runs, folder = finished
+    result = json.loads((folder / "result.json").read_text())
+    assert result["schema_version"] == 1 and result["status"] == "complete"
+    assert result["model"]["name"] == "copilot_4d_stv_full" and result["split"]["name"] == "unseen_scenes"
+    for key in ("col_acc", "f1@4", "f1@6", "f1@10", "prec@10", "rec@10", "kl", "col_auroc"):
+        assert key in result["metrics"]
+    acc = result["metrics"]["col_acc"]
+    assert acc["ci_low"] <= acc["value"] <= acc["ci_high"]
+    assert len(result["split"]["sha256"]) == 64 and result["data"]["labels_hash"]
+    assert result["provenance"]["git_revision"] is None or len(result["provenance"]["git_revision"]) == 40
+    assert result["timing"]["train_wall_s"] > 0
+    predictions = pd.read_parquet(folder / "predictions.parquet")
+    assert list(predictions.columns[:3]) == ["sample_id", "col_prob", "joint_prob"]
+    assert len(predictions) == result["counts"]["windows"]
+    assert (folder / "maps.npy").exists() and (folder / "config.yaml").exists()
+    assert (folder.parent / "model.pt").exists() and (folder.parent / "checkpoints" / "last.ckpt").exists()
+
+
+def test_finished_run_is_reused_and_prints_folder_last(finished, capsys, tiny_data_root):
+    runs, folder = finished
+    before = (folder / "result.json").read_bytes()
+    out = _run(capsys, tiny_data_root, runs, "model=copilot_4d_stv_full", "split=unseen_scenes")
+    assert out[-1] == str(folder)
+    assert any("reusing" in line for line in out)
+    assert (folder / "result.json").read_bytes() == before
+
+
+def test_other_split_reuses_the_training(finished, capsys, tiny_data_root):
+    runs, folder = finished
+    model_mtime = (folder.parent / "model.pt").stat().st_mtime_ns
+    out = _run(capsys, tiny_data_root, runs, "model=copilot_4d_stv_full", "split=unseen_motions")
+    assert out[-1] == str(folder.parent / "unseen_motions")
+    assert any("finished training found" in line for line in out)
+    assert (folder.parent / "model.pt").stat().st_mtime_ns == model_mtime
+    assert json.loads((folder.parent / "unseen_motions" / "result.json").read_text())["split"]["subset"] == "test_unseen_motions"
+
+
+def test_interrupted_training_needs_resume(tmp_path, capsys, tiny_data_root):
+    runs = tmp_path / "runs"
+    _run(capsys, tiny_data_root, runs, "model=copilot_3d_st", "model.views=root", "split=unseen_motions")
+    (result,) = runs.rglob("result.json")
+    train_dir = result.parent.parent
+    # Simulate a kill after the last checkpoint was written but before the training was marked done.
+    shutil.rmtree(result.parent)
+    (train_dir / "train.json").unlink()
+    (train_dir / "model.pt").unlink()
+    with pytest.raises(SystemExit) as exc:
+        _run(capsys, tiny_data_root, runs, "model=copilot_3d_st", "model.views=root", "split=unseen_motions")
+    assert exc.value.code == 2
+    assert "unfinished training; pass resume=true" in capsys.readouterr().err
+    out = _run(capsys, tiny_data_root, runs, "model=copilot_3d_st", "model.views=root", "split=unseen_motions",
+               "resume=true", "protocol.max_epochs=2")
+    assert out[-1] == str(result.parent)
+    assert json.loads((train_dir / "train.json").read_text())["epochs"] == 2
+
+
+def test_prior_floor_row_needs_no_training(tmp_path, capsys, tiny_data_root):
+    out = _run(capsys, tiny_data_root, tmp_path, "model=prior", "split=unseen_scenes")
+    result = json.loads((Path(out[-1]) / "result.json").read_text())
+    assert result["model"]["name"] == "prior"
+    assert result["training"]["epochs"] == 0
+
+
+def test_score_rescoring_matches_the_run(finished, capsys, tiny_data_root):
+    runs, folder = finished
+    main(["score", str(folder / "predictions.parquet"), "split=unseen_scenes", "data=synth_tiny",
+          "protocol=smoke", f"paths.data={tiny_data_root}", "bootstrap.replicates=50"])
+    out = capsys.readouterr().out
+    result = json.loads((folder / "result.json").read_text())
+    line = next(l for l in out.splitlines() if l.startswith("col_acc"))
+    assert f"{result['metrics']['col_acc']['value']:.4f}" in line
+    kl_line = next(l for l in out.splitlines() if l.startswith("kl "))
+    assert f"{result['metrics']['kl']['value']:.4f}" in kl_line
+
+
+def test_validate_predictions_file(finished, capsys, tiny_data_root):
+    runs, folder = finished
+    main(["validate", f"predictions={folder / 'predictions.parquet'}", "split=unseen_scenes", "data=synth_tiny",
+          f"paths.data={tiny_data_root}"])
+    assert capsys.readouterr().out.startswith("ok: ")
