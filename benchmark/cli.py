@@ -93,10 +93,12 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
 
 def _cmd_run(cfg) -> None:
     from benchmark.train.experiments import run_command
+    from benchmark.train.runner import is_rank_zero
 
     for folder in run_command(cfg):
         last = folder
-    print(last)
+    if is_rank_zero():
+        print(last)
 
 
 def _cmd_generate(cfg) -> None:
@@ -227,6 +229,9 @@ COMMANDS: dict[str, Callable] = {
 }
 
 
+_COMMAND_ENV = "COPILOT_BENCH_COMMAND"
+
+
 def _fail(message: str) -> None:
     print(f"copilot-bench: error: {message}", file=sys.stderr)
     raise SystemExit(2)
@@ -238,6 +243,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(USAGE)
         return
     command, rest = args[0], args[1:]
+    relaunched = os.environ.get(_COMMAND_ENV)
+    if relaunched and command not in COMMANDS and "=" in command:
+        # A DDP worker that Lightning re-launched from sys.argv, which Hydra holds without the command.
+        command, rest = relaunched, args
+    os.environ[_COMMAND_ENV] = command
     try:
         if command not in COMMANDS:
             raise unknown_name("command", command, COMMANDS)

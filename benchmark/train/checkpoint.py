@@ -47,6 +47,7 @@ def load_model(path: str | Path) -> tuple[nn.Module, dict[str, Any]]:
     except BenchmarkError:
         raise
     except Exception as exc:  # a truncated or foreign file: say which one
-        raise BenchmarkError(f"cannot load checkpoint {file}: {type(exc).__name__}: {exc}") from None
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        raise BenchmarkError(f"cannot load checkpoint {file}: {type(exc).__name__}: {first}") from None
     adapter.eval()
     return adapter, ckpt

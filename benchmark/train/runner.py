@@ -141,6 +141,9 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
 
     record_path = paths.train_dir / TRAIN_RECORD
     identity = _identity(context)
+    last = paths.train_dir / "checkpoints" / "last.ckpt"
+    if not is_rank_zero():  # a DDP worker joins the training that rank 0 set up
+        return _train(cfg, paths, context, identity, resume_from=last if (cfg.resume and last.exists()) else None)
     if record_path.exists():
         record = read_json(record_path)
         stale = {k: (record.get("identity", {}).get(k), v) for k, v in identity.items()
@@ -152,7 +155,6 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
         print(f"finished training found, reusing it: {paths.train_dir}")
         adapter, _ = load_model(paths.train_dir / CHECKPOINT_NAME)
         return adapter, record
-    last = paths.train_dir / "checkpoints" / "last.ckpt"
     if paths.train_dir.exists() and any(paths.train_dir.iterdir()) and not cfg.resume:
         raise BenchmarkError(f"{paths.train_dir} holds an unfinished training; pass resume=true to continue it "
                              "or delete the folder to start over")
@@ -179,8 +181,9 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     adapter = build_adapter_for(cfg)
     model = model_config(cfg)
-    paths.train_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(paths.train_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
+    if is_rank_zero():
+        paths.train_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(paths.train_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
     started = time.perf_counter()
     record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": int(cfg.seed),
                               "protocol": cfg.protocol.name}

@@ -1,6 +1,7 @@
 # Lightning Trainer settings: more devices or nodes are a setting here, e.g.
-# trainer.accelerator=gpu trainer.devices=4 trainer.strategy=ddp, or on CPU
-# trainer.devices=2 trainer.strategy=ddp_spawn.
+# trainer.accelerator=gpu trainer.devices=4 trainer.strategy=ddp (also on CPU:
+# trainer.devices=2 trainer.strategy=ddp). Lightning re-launches the same command per rank;
+# only rank 0 writes the run folder.
 accelerator: cpu
 devices: 1
 num_nodes: 1
