@@ -1,0 +1,6 @@
+name: time2col
+views: root
+modality: rgb
+map: true
+size: null  # the protocol's size (train/eval fill it in); cpu when built directly
+options: {}

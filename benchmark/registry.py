@@ -1,0 +1,230 @@
+"""Adapter registry: shipped adapters by name (imported lazily), third-party ones through the
+``copilot_bench.adapters`` entry-point group or a ``_target_`` in a model config.
+
+Listing never imports torch-heavy modules: shipped adapters live in a name -> "module:attr"
+table and entry points are only read from package metadata, so ``copilot-bench ls``
+stays fast and a broken third-party package fails only when it is used.
+"""
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping, Sequence
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from benchmark.constants import ROOT_VIEW, VIEWS
+from benchmark.errors import BenchmarkError, unknown_name
+
+ENTRY_POINT_GROUP = "copilot_bench.adapters"
+MODALITIES: tuple[str, ...] = ("rgb", "depth")
+SIZES: tuple[str, ...] = ("tiny", "cpu", "paper")
+VIEW_PRESETS: tuple[str, ...] = ("all", "root")
+CONFIG_KEYS: tuple[str, ...] = ("name", "_target_", "views", "modality", "map", "size", "options")
+_CONF_DIR = Path(__file__).parent / "conf" / "model"
+
+#: Shipped adapters, imported on first use.
+_BUILTIN: dict[str, str] = {
+    "copilot_4d_stv_full": "baselines.copilot_4d:Copilot4DFull",
+    "copilot_4d_stv_div": "baselines.copilot_4d:Copilot4DDivided",
+    "copilot_3d_st": "baselines.copilot_3d:Copilot3DSpaceTime",
+    "time2col": "baselines.time2col:Time2Col",
+    "prior": "baselines.prior:Prior",
+}
+#: Name -> adapter class or factory, filled by ``register_adapter``.
+_REGISTRY: dict[str, Callable[..., Any]] = {}
+
+
+def _qualified(obj: object) -> str:
+    return f"{getattr(obj, '__module__', '?')}:{getattr(obj, '__qualname__', repr(obj))}"
+
+
+def register_adapter(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Class/factory decorator: ``factory(views=, modality=, map=, image_size=, size=, **options)``."""
+
+    def decorate(factory: Callable[..., Any]) -> Callable[..., Any]:
+        claimed = _REGISTRY.get(name)
+        builtin = _BUILTIN.get(name)
+        if (claimed is not None and claimed is not factory) or (builtin and builtin != _qualified(factory)):
+            owner = _qualified(claimed) if claimed is not None else builtin
+            raise BenchmarkError(f"adapter name {name!r} is already registered by {owner}")
+        _REGISTRY[name] = factory
+        return factory
+
+    return decorate
+
+
+def _entry_points() -> dict[str, metadata.EntryPoint]:
+    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def list_adapters() -> list[str]:
+    """Every adapter name usable as ``model=<name>``, without importing any adapter module."""
+    return sorted(set(_BUILTIN) | set(_REGISTRY) | set(_entry_points()))
+
+
+def get_adapter_factory(name: str) -> Callable[..., Any]:
+    """Resolve a name: already registered, then the shipped table, then entry points."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if name in _BUILTIN:
+        module, _, attr = _BUILTIN[name].partition(":")
+        return register_adapter(name)(getattr(importlib.import_module(module), attr))
+    entry = _entry_points().get(name)
+    if entry is None:
+        raise unknown_name("adapter", name, list_adapters())
+    try:
+        factory = entry.load()
+    except Exception as exc:  # a broken third-party package: say which one
+        raise BenchmarkError(f"adapter {name!r}: cannot load entry point {entry.value!r}: {exc}") from exc
+    return _REGISTRY.get(name) or register_adapter(name)(factory)
+
+
+def resolve_views(views: str | Sequence[str]) -> tuple[str, ...]:
+    """``"all"``, ``"root"`` or a list of view names -> view names in dataset order."""
+    if isinstance(views, str):
+        if views == "all":
+            return VIEWS
+        if views == "root":
+            return (ROOT_VIEW,)
+        raise BenchmarkError(
+            f"unknown views {views!r}. Valid: {', '.join(VIEW_PRESETS)} or a list of {', '.join(VIEWS)}"
+        )
+    chosen = list(views)
+    for view in chosen:
+        if view not in VIEWS:
+            raise unknown_name("view", view, VIEWS)
+    if not chosen or len(set(chosen)) != len(chosen):
+        raise BenchmarkError(f"views {chosen!r} must be a non-empty list without repeats of {', '.join(VIEWS)}")
+    return tuple(v for v in VIEWS if v in chosen)
+
+
+def _check_choice(kind: str, value: object, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise BenchmarkError(f"unknown {kind} {value!r}. Valid: {', '.join(choices)}")
+
+
+def _build(
+    factory: Callable[..., Any],
+    label: str,
+    *,
+    views: str | Sequence[str],
+    modality: str,
+    map: bool,
+    image_size: int,
+    size: str,
+    options: Mapping[str, Any],
+) -> Any:
+    _check_choice("modality", modality, MODALITIES)
+    _check_choice("size", size, SIZES)
+    if not isinstance(map, bool):
+        raise BenchmarkError(f"map must be true or false, got {map!r}")
+    model = factory(
+        views=resolve_views(views), modality=modality, map=map, image_size=image_size, size=size, **dict(options)
+    )
+    missing = [a for a in ("views", "modality", "predicts_map", "forward") if not hasattr(model, a)]
+    if missing:
+        raise BenchmarkError(f"adapter {label!r} built an object without {', '.join(missing)} (see docs/adapters.md)")
+    return model
+
+
+def build_adapter(
+    name: str,
+    *,
+    views: str | Sequence[str] = "all",
+    modality: str = "rgb",
+    map: bool = True,
+    image_size: int = 64,
+    size: str = "cpu",
+    **size_options: Any,
+) -> Any:
+    """Build a registered adapter; ``size_options`` override fields of the size preset (e.g. ``dim=64``)."""
+    return _build(
+        get_adapter_factory(name), name, views=views, modality=modality, map=map, image_size=image_size,
+        size=size, options=size_options,
+    )
+
+
+def _import_target(target: str) -> Callable[..., Any]:
+    module, _, attr = target.rpartition(".")
+    try:
+        return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise BenchmarkError(f"cannot import _target_ {target!r}: {exc}") from exc
+
+
+def build_from_config(model_cfg: Mapping[str, Any], *, image_size: int) -> Any:
+    """Build from a ``conf/model/*.yaml`` mapping: ``name`` (registered) or ``_target_`` (dotted path)."""
+    unknown = sorted(set(model_cfg) - set(CONFIG_KEYS))
+    if unknown:
+        raise BenchmarkError(f"unknown model config key(s) {', '.join(unknown)}. Valid: {', '.join(CONFIG_KEYS)}")
+    has_name, has_target = model_cfg.get("name") is not None, model_cfg.get("_target_") is not None
+    if has_name == has_target:
+        raise BenchmarkError("model config needs exactly one of 'name' (a registered adapter) or '_target_'")
+    if has_target:
+        label = str(model_cfg["_target_"])
+        factory = _import_target(label)
+    else:
+        label = str(model_cfg["name"])
+        factory = get_adapter_factory(label)
+    views = model_cfg.get("views", "all")
+    return _build(
+        factory,
+        label,
+        views=views if isinstance(views, str) else list(views),
+        modality=model_cfg.get("modality", "rgb"),
+        map=model_cfg.get("map", True),
+        image_size=image_size,
+        size=model_cfg.get("size") or "cpu",  # null: the protocol's size, "cpu" when built directly
+        options=dict(model_cfg.get("options") or {}),
+    )
+
+
+def default_config(name: str) -> dict[str, Any]:
+    """The shipped ``conf/model/<name>.yaml``, or the ``build_adapter`` defaults for other adapters."""
+    path = _CONF_DIR / f"{name}.yaml"
+    if path.is_file():
+        from omegaconf import OmegaConf
+
+        return dict(OmegaConf.to_container(OmegaConf.load(path), resolve=True))  # type: ignore[arg-type]
+    return {"name": name, "views": "all", "modality": "rgb", "map": True, "size": "cpu", "options": {}}
+
+
+def describe_adapters(*, image_size: int = 64) -> list[dict[str, Any]]:
+    """One row per adapter at its default config: name, views, modality, map, parameter count.
+
+    An adapter that fails to build (e.g. a broken plugin) gets ``params=None`` and its error,
+    so one bad package does not hide the others."""
+    rows = []
+    for name in list_adapters():
+        cfg = default_config(name)
+        views = cfg.get("views", "all")
+        row: dict[str, Any] = {
+            "name": name,
+            "views": views if isinstance(views, str) else ",".join(views),
+            "modality": cfg.get("modality", "rgb"),
+            "map": bool(cfg.get("map", True)),
+            "params": None,
+        }
+        try:
+            model = build_from_config(cfg, image_size=image_size)
+        except BenchmarkError as exc:
+            row["error"] = str(exc)
+        else:
+            row["params"] = sum(p.numel() for p in model.parameters())
+        rows.append(row)
+    return rows
+
+
+def format_adapter_table(rows: list[dict[str, Any]] | None = None) -> str:
+    """Printable text for ``copilot-bench ls adapters``."""
+    rows = describe_adapters() if rows is None else rows
+    header = ("name", "views", "modality", "map", "params")
+    table = [header] + [
+        (r["name"], str(r["views"]), r["modality"], "yes" if r["map"] else "no",
+         "unavailable" if r["params"] is None else f"{r['params']:,}")
+        for r in rows
+    ]
+    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in table]
+    return "\n".join(lines)

@@ -1,0 +1,45 @@
+"""A handful of random samples can be memorised: the loss of DESIGN §2 falls clearly."""
+import pytest
+import torch
+import torch.nn.functional as F
+
+from benchmark.constants import NUM_FRAMES
+from benchmark.registry import build_adapter
+
+S, N = 16, 4
+
+
+def design_loss(out, col, joint, target_map):
+    """KL(map) + BCE(col) + sum_j BCE(joint_j), the joint term only on col = 1 windows."""
+    loss = F.binary_cross_entropy_with_logits(out.col_logit, col)
+    per_joint = F.binary_cross_entropy_with_logits(out.joint_logits, joint, reduction="none").sum(1)
+    loss = loss + (per_joint * col).sum() / col.sum().clamp(min=1)
+    if out.map_logits is not None:
+        log_pred = out.map_logits.flatten(-2).log_softmax(-1)
+        loss = loss + F.kl_div(log_pred, target_map.flatten(-2), reduction="none").sum(-1).mean()
+    return loss
+
+
+@pytest.mark.parametrize("name", ["copilot_4d_stv_full", "copilot_4d_stv_div", "copilot_3d_st", "time2col"])
+def test_overfits_a_few_samples(name):
+    torch.manual_seed(0)
+    options = {} if name == "time2col" else {"patch": 4}
+    model = build_adapter(name, views=["pelvis", "head"], image_size=S, size="tiny", **options)
+    # a per-sample brightness keeps samples apart after the backbone's global average pooling
+    frames = 0.5 * torch.rand(N, 2, NUM_FRAMES, 3, S, S) + torch.linspace(0, 0.5, N).view(N, 1, 1, 1, 1, 1)
+    col = torch.tensor([1.0, 0.0, 1.0, 0.0])
+    joint = (torch.rand(N, 10) > 0.7).float()
+    # one Gaussian blob per map, like the heatmap targets of DESIGN §2
+    centre = torch.rand(N, 2, NUM_FRAMES, 2, 1, 1) * S
+    yy, xx = torch.meshgrid(torch.arange(S), torch.arange(S), indexing="ij")
+    target = torch.exp(-((yy - centre[..., 0, :, :]) ** 2 + (xx - centre[..., 1, :, :]) ** 2) / 8)
+    target = target / target.flatten(-2).sum(-1)[..., None, None]
+    optim = torch.optim.Adam(model.parameters(), lr=3e-3)
+    losses = []
+    for _ in range(40):
+        optim.zero_grad()
+        loss = design_loss(model(frames), col, joint, target)
+        loss.backward()
+        optim.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.5 * losses[0], losses[::8]
