@@ -198,16 +198,22 @@ def _cmd_tables(cfg) -> None:
 
 
 def _cmd_profile(cfg) -> None:
+    import torch
     from omegaconf import OmegaConf
 
     from benchmark.profiling import format_profile, profile_adapter
 
     model = OmegaConf.to_container(cfg.model, resolve=True)
     size = cfg.size or model.get("size") or cfg.protocol.size
-    result = profile_adapter(model["name"], size=size, views=model["views"], modality=model["modality"],
-                             map=bool(model["map"]), batch_size=int(cfg.profile.batch_size),
-                             steps=int(cfg.profile.steps), device=str(cfg.profile.device), **(model.get("options") or {}))
-    print(format_profile([result]))
+    # The paper size is defined at the paper's resolution; other sizes use the protocol's.
+    image_size = 224 if size == "paper" else int(cfg.protocol.image_size)
+    requested = str(cfg.profile.device)
+    devices = (["cpu", "cuda"] if torch.cuda.is_available() else ["cpu"]) if requested == "auto" else [requested]
+    results = [profile_adapter(model["name"], size=size, views=model["views"], modality=model["modality"],
+                               map=bool(model["map"]), image_size=image_size, batch_size=int(cfg.profile.batch_size),
+                               steps=int(cfg.profile.steps), device=device, **(model.get("options") or {}))
+               for device in devices]
+    print(format_profile(results))
 
 
 def _lazy(module: str, attr: str) -> Callable:

@@ -1,13 +1,16 @@
-# The default: sized so that every training behind Tables 1 and 2 on synth_small fits in
-# about 90 minutes on a 2-core CPU (see README, "Leaderboards"). fp32, eager.
+# The default protocol: sized so that every training behind Tables 1 and 2 on synth_small
+# (8 trainings, each evaluated on both splits) fits in about 90 minutes on a 2-core CPU.
+# Each epoch draws 48 random batches of the training subset (384 windows), so a training
+# sees 1,536 windows; model selection uses the val loss on 256 val windows per epoch.
+# fp32 eager (bf16 autocast is far slower on CPUs without AMX).
 name: cpu
 size: cpu
 image_size: 64
-batch_size: 16
+batch_size: 8
 eval_batch_size: 32
 max_epochs: 4
-limit_train_batches: 1.0
-limit_val_batches: 1.0
+limit_train_batches: 48
+limit_val_batches: 8
 heatmap_sigma: 2.0
 num_workers: 0
 optimizer: {name: adamw, lr: 5.0e-4, weight_decay: 0.05, momentum: 0.0}
