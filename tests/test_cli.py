@@ -75,3 +75,27 @@ def test_validate_config_without_running(capsys, tmp_path):
 
 def test_bad_shard_from_the_command_line(capsys, tmp_path):
     _fails(capsys, ["generate", "data=synth_tiny", "shard=5/2", f"paths.data={tmp_path}"], "shard='5/2'")
+
+
+def test_profile_prints_a_row(capsys):
+    main(["profile", "model=copilot_3d_st", "model.views=root", "size=tiny", "profile.steps=1",
+          "profile.batch_size=2", "profile.device=cpu"])
+    out = capsys.readouterr().out
+    assert "| copilot_3d_st | tiny | 1 | 64 |" in out
+
+
+def test_ls_experiments_and_datasets(capsys, tmp_path):
+    main(["ls", "experiments"])
+    assert capsys.readouterr().out.split() == ["paper_table1", "paper_table2"]
+    main(["ls", "datasets", f"paths.data={tmp_path}"])
+    out = capsys.readouterr().out
+    assert "synth_small" in out and "not generated" in out
+
+
+def test_experiment_entry_with_unknown_key_is_rejected():
+    from benchmark.train.experiments import entry_overrides
+
+    assert entry_overrides({"model": "copilot_3d_st", "views": "root", "map": False}) == [
+        "model=copilot_3d_st", "model.views=root", "model.map=false"]
+    with pytest.raises(BenchmarkError, match="unknown keys \\['view'\\].*valid keys: model, views, modality, map"):
+        entry_overrides({"model": "copilot_3d_st", "view": "root"})

@@ -7,8 +7,8 @@ experiment:
   splits: [unseen_motions, unseen_scenes]
   runs:
     - {model: prior, views: all}
-    - {model: copilot_3d_st, views: root, map: false}
     - {model: copilot_3d_st, views: root, map: true}
-    - {model: copilot_4d_stv_full, views: all, map: false}
     - {model: copilot_4d_stv_full, views: all, map: true}
+    - {model: copilot_4d_stv_full, views: all, map: false}
+    - {model: copilot_3d_st, views: root, map: false}
     - {model: copilot_4d_stv_full, views: all, modality: depth, map: true}
