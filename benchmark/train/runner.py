@@ -130,17 +130,22 @@ def _loader(context: DataContext, subset: str, adapter: torch.nn.Module, cfg: Di
                                        generator=generator, persistent_workers=workers > 0)
 
 
-def _identity(context: DataContext) -> dict[str, str]:
-    """What a training depends on; a reused training must match all of it."""
+def _identity(cfg: DictConfig, context: DataContext) -> dict[str, str]:
+    """What a training depends on; a reused training must match all of it (a protocol edited
+    under the same name, or a regenerated dataset, must not silently reuse old weights)."""
+    import hashlib
+    import json
+
+    protocol = json.dumps(OmegaConf.to_container(cfg.protocol, resolve=True), sort_keys=True)
     return {"dataset": context.dataset.name, "labels_sha256": context.dataset.labels_sha256,
-            "split_sha256": context.split.sha256}
+            "split_sha256": context.split.sha256, "protocol_sha256": hashlib.sha256(protocol.encode()).hexdigest()}
 
 
 def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tuple[torch.nn.Module, dict[str, Any]]:
     from benchmark.train.checkpoint import CHECKPOINT_NAME, load_model
 
     record_path = paths.train_dir / TRAIN_RECORD
-    identity = _identity(context)
+    identity = _identity(cfg, context)
     last = paths.train_dir / "checkpoints" / "last.ckpt"
     if not is_rank_zero():  # a DDP worker joins the training that rank 0 set up
         return _train(cfg, paths, context, identity, resume_from=last if (cfg.resume and last.exists()) else None)
