@@ -188,13 +188,25 @@ def _cmd_compare(cfg) -> None:
 
 
 def _cmd_tables(cfg) -> None:
+    from benchmark.avoid.report import RESULT_FILE as AVOIDANCE_FILE
+    from benchmark.avoid.report import avoidance_table
+    from benchmark.results.runs import atomic_write_bytes
     from benchmark.results.tables import build_tables, collect_results, publish_result
 
-    leaderboards = Path(cfg.paths.leaderboards)
-    for result in collect_results([Path(cfg.paths.runs)]):
+    runs, leaderboards = Path(cfg.paths.runs), Path(cfg.paths.leaderboards)
+    for result in collect_results([runs]):
         publish_result(result, leaderboards)
     for path in build_tables(collect_results([leaderboards]), leaderboards):
         print(path)
+    # Avoidance results are copied beside the tables too, so they rebuild from committed files.
+    for found in sorted(runs.rglob(AVOIDANCE_FILE)) if runs.exists() else []:
+        rel = found.relative_to(runs)  # <data>/<protocol>/<model-key>/<split>/avoidance.json
+        target = leaderboards / rel.parts[0] / rel.parts[1] / "avoidance" / f"{rel.parts[2]}__{rel.parts[3]}.json"
+        atomic_write_bytes(target, found.read_bytes())
+    for folder in sorted({p.parent for p in leaderboards.glob("*/*/avoidance/*.json")}):
+        out = folder.parent / "avoidance.md"
+        atomic_write_bytes(out, (avoidance_table(sorted(folder.glob("*.json"))) + "\n").encode())
+        print(out)
 
 
 def _cmd_profile(cfg) -> None:

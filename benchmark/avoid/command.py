@@ -1,0 +1,143 @@
+"""``copilot-bench avoid``: the closed-loop experiment on one checkpoint and split.
+
+``copilot-bench avoid model=<adapter> checkpoint=<run> split=unseen_motions|unseen_scenes [data=<tier>]
+[avoid.delta_deg=5] [avoid.threshold=0.5] [avoid.max_sequences=N] [avoid.figures=6] [out=DIR]``
+
+Writes ``avoidance.json`` and ``avoidance/<sequence_id>.png`` into ``out`` or, by default, the
+checkpoint's run folder under the split's name (where the runner puts ``result.json``).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from benchmark.avoid.controller import check_model_for_avoid
+from benchmark.avoid.experiment import AvoidanceResult, check_controls, run_avoidance
+from benchmark.avoid.report import FIGURE_DIR, RESULT_FILE, plot_examples, rate_text, result_payload
+from benchmark.constants import SPLIT_TEST_SUBSET
+from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.results.runs import write_once_json
+from benchmark.train.checkpoint import load_model, resolve_checkpoint
+
+
+@dataclass(frozen=True, kw_only=True)
+class AvoidSettings:
+    """The ``avoid:`` config section (benchmark/conf/avoid/default.yaml)."""
+
+    delta_deg: float = 5.0
+    threshold: float = 0.5
+    max_sequences: int | None = None     # cap for quick runs: a seeded random subset of the test sequences
+    figures: int = 6                     # top-down PNGs written (originally colliding sequences first)
+
+    @classmethod
+    def from_config(cls, section: Any) -> AvoidSettings:
+        raw = OmegaConf.to_container(section, resolve=True) if isinstance(section, DictConfig) else dict(section or {})
+        valid = tuple(cls.__dataclass_fields__)
+        for key in raw:
+            if key not in valid:
+                raise unknown_name("avoid setting", key, valid)
+        s = cls(**raw)
+        check_controls(delta_deg=s.delta_deg, threshold=s.threshold)
+        if s.max_sequences is not None and s.max_sequences < 1:
+            raise BenchmarkError(f"avoid.max_sequences must be >= 1 or null, got {s.max_sequences}")
+        if s.figures < 0:
+            raise BenchmarkError(f"avoid.figures must be >= 0, got {s.figures}")
+        return s
+
+
+def select_sequences(ids: list[str], max_sequences: int | None, *, seed: int) -> list[str]:
+    """All ids, or a seeded random ``max_sequences`` of them (sorted, so runs are comparable)."""
+    ordered = sorted(ids)
+    if max_sequences is None or max_sequences >= len(ordered):
+        return ordered
+    rng = np.random.default_rng(seed)
+    return sorted(ordered[i] for i in rng.choice(len(ordered), size=max_sequences, replace=False))
+
+
+def check_checkpoint_model(ckpt: dict[str, Any], *, model_name: str, path: Path) -> None:
+    """The checkpoint must hold the adapter the command line names."""
+    trained = str(ckpt["model"].get("name") or ckpt["model"].get("_target_"))
+    if trained != model_name:
+        raise BenchmarkError(f"checkpoint {path} holds adapter {trained!r} but model={model_name!r} was given; "
+                             f"pass model={trained}")
+
+
+def check_checkpoint_data(ckpt: dict[str, Any], *, dataset: Any, split: Any, path: Path) -> None:
+    """The checkpoint must be at the dataset's image size and, when it records one, trained on this dataset/split."""
+    if int(ckpt["image_size"]) != dataset.image_size[0]:
+        raise BenchmarkError(f"checkpoint {path} was trained at image size {ckpt['image_size']}, dataset "
+                             f"{dataset.name!r} has {dataset.image_size[0]}")
+    identity = ckpt.get("meta", {}).get("identity")
+    if identity and (identity.get("labels_sha256") != dataset.labels_sha256
+                     or identity.get("split_sha256") != split.sha256):
+        raise BenchmarkError(
+            f"checkpoint {path} was trained on dataset {identity.get('dataset')!r} (labels sha256 "
+            f"{str(identity.get('labels_sha256'))[:12]}, split sha256 {str(identity.get('split_sha256'))[:12]}), "
+            f"not on {dataset.name!r} (labels {dataset.labels_sha256[:12]}, split {split.sha256[:12]})")
+
+
+def avoid_command(cfg: DictConfig) -> Path:
+    """Run the experiment for ``cfg.checkpoint`` on ``cfg.split``; returns the written avoidance.json."""
+    from benchmark.results.provenance import provenance
+    from benchmark.train.runner import prepare_data
+
+    started = time.perf_counter()
+    settings = AvoidSettings.from_config(cfg.get("avoid", {}))
+    split_name = str(cfg.split.name)
+    if split_name not in SPLIT_TEST_SUBSET:
+        raise unknown_name("split", split_name, SPLIT_TEST_SUBSET)
+    if not cfg.checkpoint:
+        raise BenchmarkError("avoid needs checkpoint=<run folder or model.pt>")
+    ckpt_file = resolve_checkpoint(cfg.checkpoint)
+    adapter, ckpt = load_model(ckpt_file)
+    model_name = str(cfg.model.name)
+    check_checkpoint_model(ckpt, model_name=model_name, path=ckpt_file)
+    check_model_for_avoid(adapter, model_name)
+    context = prepare_data(cfg)
+    check_checkpoint_data(ckpt, dataset=context.dataset, split=context.split, path=ckpt_file)
+    out_dir = Path(cfg.out) if cfg.out else ckpt_file.parent / split_name
+    result_path = out_dir / RESULT_FILE
+    if result_path.exists():
+        raise BenchmarkError(f"refusing to overwrite finished file {result_path}; delete it or pass out=DIR")
+    subset = SPLIT_TEST_SUBSET[split_name]
+    ids = select_sequences(context.split.subset(subset), settings.max_sequences, seed=int(cfg.seed))
+    torch.set_num_threads(1)     # one step at a time, batch 1: threads only add contention
+    result = run_avoidance(adapter, context.dataset, ids, delta_deg=settings.delta_deg,
+                           threshold=settings.threshold, n_boot=int(cfg.bootstrap.replicates),
+                           seed=int(cfg.bootstrap.seed))
+    figures = plot_examples(result, context.dataset.scene_plans(), out_dir / FIGURE_DIR, count=settings.figures,
+                            seed=int(cfg.seed))
+    ds, split = context.dataset, context.split
+    payload = result_payload(result, provenance={
+        "model": {k: ckpt["model"].get(k) for k in ("name", "views", "modality", "map", "size")},
+        "checkpoint": str(ckpt_file),
+        "data": {"name": ds.name, "version": ds.meta.get("format_version"), **{
+            f"{k}_hash": ds.meta["sha256"][k] for k in ("dataset", "labels", "frames")}},
+        "split": {"name": split_name, "subset": subset, "file": split.path.name, "sha256": split.sha256},
+        "max_sequences": settings.max_sequences,
+        "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed),
+                  "bootstrap_replicates": int(cfg.bootstrap.replicates)},
+        "figures": [str(p.relative_to(out_dir)) for p in figures],
+        "total_wall_s": round(time.perf_counter() - started, 2),
+        "provenance": provenance()})
+    write_once_json(result_path, payload)
+    print(summary_text(result, model_name=model_name, split=split_name))
+    print(result_path)
+    return result_path
+
+
+def summary_text(result: AvoidanceResult, *, model_name: str, split: str) -> str:
+    lines = [f"avoid {model_name} on {split}: {len(result.sequence_ids)} sequences, "
+             f"delta {result.delta_deg:g} deg, threshold {result.threshold:g}, {result.wall_s:.0f} s"]
+    for policy, s in result.summaries.items():
+        mean = s.mean_interventions_colliding
+        lines.append(f"  {policy:<6} avoided {rate_text(s.avoided)}  false interventions "
+                     f"{rate_text(s.false_intervention)}  turns/colliding seq "
+                     f"{'n/a' if mean is None else f'{mean:.1f}'}")
+    return "\n".join(lines)

@@ -1,0 +1,123 @@
+"""The heading controllers: the paper's heatmap-driven policy (Algorithm 1) and the two references.
+
+Sign convention: heading (yaw) is counter-clockwise about +z seen from above, so a positive
+heading change turns the body LEFT. A camera image's column index grows to the camera's right
+(``benchmark.sim.cameras.project_points``), so the left half of the root view's heatmap is the
+body's left. The controller turns away from the half with more predicted mass: more mass on
+the left -> negative change (turn right), more on the right -> positive change (turn left);
+an exact tie turns left.
+
+Every controller answers one question between two steps: ``turn(rollout)`` -> heading change
+(radians) for the next step, given everything the rollout has produced so far.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+import torch
+from torch import nn
+
+from benchmark.constants import CONTROL_FRAMES, HORIZON, ROOT_VIEW, WINDOW
+from benchmark.data.format import DEPTH_SCALE, depth_to_mm
+from benchmark.errors import BenchmarkError
+from benchmark.sim.rollout import Rollout
+
+POLICIES: tuple[str, ...] = ("none", "oracle", "model")
+
+
+class Controller(Protocol):
+    def turn(self, rollout: Rollout) -> float:
+        """Heading change (rad) to apply at the next step."""
+        ...
+
+
+def turn_sign(left_mass: float, right_mass: float) -> float:
+    """+1 (turn left) or -1 (turn right): away from the side with more collision mass."""
+    return -1.0 if left_mass > right_mass else 1.0
+
+
+def heatmap_turn_sign(probs: np.ndarray) -> float:
+    """``turn_sign`` of an [H, W] map split into its left (columns < W/2) and right halves."""
+    w = probs.shape[-1]
+    return turn_sign(float(probs[:, : w // 2].sum()), float(probs[:, (w + 1) // 2:].sum()))
+
+
+class NoController:
+    """The ``none`` reference: never turns (the replay of the stored sequence)."""
+
+    def turn(self, rollout: Rollout) -> float:
+        return 0.0
+
+
+class OracleController:
+    """The ``oracle`` reference: turns by ``delta_rad`` during the true last HORIZON steps before the
+    original collision, away from the side of the stored contact points relative to the current heading."""
+
+    def __init__(self, *, delta_rad: float, collision_step: int | None, contact_points: np.ndarray) -> None:
+        self.delta_rad, self.collision_step = delta_rad, collision_step
+        self.target = contact_points[:, :2].mean(axis=0) if len(contact_points) else None
+
+    def turn(self, rollout: Rollout) -> float:
+        step = rollout.num_steps - 1                          # newest observed step
+        if self.collision_step is None or self.target is None or not 0 < self.collision_step - step <= HORIZON:
+            return 0.0
+        yaw = rollout.yaw[-1]
+        rel = self.target - rollout.pelvis[-1][:2]
+        left_of_heading = float(np.cos(yaw) * rel[1] - np.sin(yaw) * rel[0])   # z of heading x rel
+        return turn_sign(max(left_of_heading, 0.0), max(-left_of_heading, 0.0)) * self.delta_rad
+
+
+def check_model_for_avoid(adapter: nn.Module, model_name: str) -> None:
+    """avoid needs a collision map of the root view to choose a side."""
+    if not adapter.predicts_map:
+        raise BenchmarkError(f"model {model_name!r} predicts no collision maps (map=false); avoid needs map=true "
+                             "to choose the side to turn away from")
+    if ROOT_VIEW not in adapter.views:
+        raise BenchmarkError(f"model {model_name!r} reads views {', '.join(adapter.views)}; avoid needs the root "
+                             f"view {ROOT_VIEW!r} among them to choose the side")
+
+
+#: The adapter's views of one past step in its modality: ([V, H, W, 3] uint8 RGB or [V, H, W] depth in m).
+FrameSource = Callable[[Rollout, int], np.ndarray]
+
+
+class ModelController:
+    """Algorithm 1: while ``sigmoid(col_logit) >= threshold``, turn by ``delta_rad`` away from the heatmap
+    half with more mass (root view, newest frame). Input: the last WINDOW steps sampled at CONTROL_FRAMES,
+    so the newest frame is the tail; each step is rendered once, at the pose the body actually had."""
+
+    def __init__(self, adapter: nn.Module, *, frames: FrameSource, delta_rad: float, threshold: float) -> None:
+        self.adapter, self.frames, self.delta_rad, self.threshold = adapter, frames, delta_rad, threshold
+        self._root = list(adapter.views).index(ROOT_VIEW)
+        self._cache: dict[int, torch.Tensor] = {}
+        self.probabilities: list[float] = []
+
+    def _observe(self, rollout: Rollout, step: int) -> torch.Tensor:
+        """[V, C, H, W] input of one step, converted exactly as the training loader converts stored frames."""
+        if step not in self._cache:
+            x = self.frames(rollout, step)
+            if self.adapter.modality == "rgb":
+                self._cache[step] = torch.from_numpy(x).permute(0, 3, 1, 2).float().div_(255.0)
+            else:
+                self._cache[step] = torch.from_numpy(depth_to_mm(x).astype(np.float32) / DEPTH_SCALE).unsqueeze(1)
+        return self._cache[step]
+
+    def turn(self, rollout: Rollout) -> float:
+        newest = rollout.num_steps - 1
+        start = newest - (WINDOW - 1)
+        if start < 0:
+            return 0.0
+        frames = torch.stack([self._observe(rollout, start + f) for f in CONTROL_FRAMES], dim=1)  # [V, T, C, H, W]
+        for old in [s for s in self._cache if s < start]:
+            del self._cache[old]
+        with torch.no_grad():
+            out = self.adapter(frames.unsqueeze(0))
+        p = float(torch.sigmoid(out.col_logit[0]))
+        self.probabilities.append(p)
+        if p < self.threshold:
+            return 0.0
+        root = out.map_logits[0, self._root, -1]
+        probs = torch.softmax(root.flatten().float(), dim=0).reshape(root.shape).numpy()
+        return heatmap_turn_sign(probs) * self.delta_rad

@@ -1,0 +1,154 @@
+"""What the avoid experiment leaves behind: ``avoidance.json``, top-down path plots, a Markdown table.
+
+The table puts the measured share beside the paper's (Sec. 5.4: 35 % of collisions avoided in
+training scenes, which ``unseen_motions`` corresponds to, and 29 % in unseen scenes).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.patches import Polygon, Rectangle  # noqa: E402
+
+from benchmark.data.show import HEIGHT_CLASSES, height_class  # noqa: E402
+from benchmark.errors import BenchmarkError  # noqa: E402
+from benchmark.results.runs import read_json  # noqa: E402
+from benchmark.sim.record import ScenePlan  # noqa: E402
+
+if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo
+    from benchmark.avoid.experiment import AvoidanceResult, Rate, SequenceOutcome
+
+RESULT_FILE = "avoidance.json"
+FIGURE_DIR = "avoidance"
+SCHEMA_VERSION = 1
+#: The paper's avoided shares (Sec. 5.4), by the benchmark split they correspond to.
+PAPER_AVOIDED: dict[str, float] = {"unseen_motions": 0.35, "unseen_scenes": 0.29}
+POLICY_STYLE: dict[str, tuple[str, str]] = {"none": ("tab:orange", "original (no assistance)"),
+                                            "oracle": ("tab:green", "oracle"),
+                                            "model": ("tab:blue", "assisted (model)")}
+
+
+def result_payload(result: AvoidanceResult, *, provenance: Mapping[str, Any]) -> dict[str, Any]:
+    """The JSON record: ``provenance`` (model, checkpoint, data and split hashes, seeds) plus the numbers."""
+    per_sequence = [
+        {"sequence_id": sid, "original_collision_step": result.outcomes["none"][i].original_collision_step,
+         **{p: {"collision_step": o[i].collision_step, "steps": o[i].steps, "interventions": o[i].interventions,
+               **({} if o[i].peak_probability is None else {"peak_probability": round(o[i].peak_probability, 4)})}
+            for p, o in result.outcomes.items()}}
+        for i, sid in enumerate(result.sequence_ids)]
+    return {"schema_version": SCHEMA_VERSION, **provenance,
+            "settings": {"delta_deg": result.delta_deg, "threshold": result.threshold},
+            "counts": {"sequences": len(result.sequence_ids),
+                       "colliding": result.summaries["none"].avoided.total,
+                       "non_colliding": result.summaries["none"].false_intervention.total},
+            "policies": {p: s.as_dict() for p, s in result.summaries.items()},
+            "sequences": per_sequence, "wall_s": result.wall_s}
+
+
+def _draw_plan(ax: Axes, plan: ScenePlan) -> None:
+    x0, y0 = plan.floor_origin
+    res, mask = plan.floor_resolution, plan.floor_mask
+    ax.imshow(mask, origin="lower", cmap="Greys", alpha=0.15, vmin=0, vmax=1,
+              extent=(x0, x0 + mask.shape[1] * res, y0, y0 + mask.shape[0] * res))
+    for room in plan.rooms:
+        ax.add_patch(Rectangle((room[0], room[1]), room[2] - room[0], room[3] - room[1], fill=False, lw=1.2))
+    for it in plan.items:
+        c, s = np.cos(it.yaw), np.sin(it.yaw)
+        corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * it.half_size[:2]
+        color = "dimgray" if it.kind == "wall" else HEIGHT_CLASSES[height_class(it.center[2], it.half_size[2])][1]
+        ax.add_patch(Polygon(corners @ np.array([[c, s], [-s, c]]) + it.center[:2], closed=True, color=color,
+                             alpha=0.5))
+
+
+def plot_sequence(plan: ScenePlan, outcomes: Sequence[SequenceOutcome], path: Path) -> Path:
+    """Top-down plan with each policy's pelvis path, its start, heading arrow and collision (x)."""
+    fig, ax = plt.subplots(figsize=(7, 6))
+    _draw_plan(ax, plan)
+    for o in outcomes:
+        color, label = POLICY_STYLE[o.policy]
+        end = "collides" if o.collision_step is not None else "no collision"
+        wide = o.policy == "none"          # under the others, so shared history shows as its border
+        ax.plot(o.path[:, 0], o.path[:, 1], "-", color=color, lw=5 if wide else 1.8, alpha=0.7 if wide else 1.0,
+                zorder=2 if wide else 3, label=f"{label}: {end}, {o.interventions} turns")
+        if len(o.path) > 1:
+            ax.annotate("", xy=o.path[-1], xytext=o.path[-2], arrowprops={"arrowstyle": "->", "color": color})
+        if len(o.collision_xy):
+            ax.plot(*o.collision_xy.mean(axis=0), "x", color=color, ms=12, mew=3)
+    ax.plot(*outcomes[0].path[0], "s", color="black", ms=6, label="start")
+    for name, color in HEIGHT_CLASSES:
+        ax.add_patch(Rectangle((0, 0), 0, 0, color=color, alpha=0.5, label=name))
+    lo = np.min([o.path.min(axis=0) for o in outcomes], axis=0) - 1.5
+    hi = np.max([o.path.max(axis=0) for o in outcomes], axis=0) + 1.5
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    o = outcomes[0]
+    ax.set_title(f"{o.sequence_id}: original collision at step {o.original_collision_step}", fontsize=9)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def plot_examples(result: AvoidanceResult, plans: Mapping[str, ScenePlan], out_dir: Path, *, count: int,
+                  seed: int = 0) -> list[Path]:
+    """``count`` sequences, originally colliding ones first (drawn at random with ``seed``), one PNG each."""
+    colliding = [i for i, o in enumerate(result.outcomes["none"]) if o.originally_colliding]
+    others = [i for i in range(len(result.sequence_ids)) if i not in colliding]
+    rng = np.random.default_rng(seed)
+    chosen = [*rng.permutation(colliding).tolist(), *rng.permutation(others).tolist()][:count]
+    paths = []
+    for i in sorted(chosen):
+        sid = result.sequence_ids[i]
+        scene = sid.rsplit("_seq_", 1)[0]
+        paths.append(plot_sequence(plans[scene], [o[i] for o in result.outcomes.values()], out_dir / f"{sid}.png"))
+    return paths
+
+
+def _percent(rate: Mapping[str, Any], *, ci: bool) -> str:
+    if rate["value"] is None:
+        return "n/a"
+    text = f"{100 * rate['value']:.1f}"
+    if ci and rate["ci_low"] is not None:
+        text += f" [{100 * rate['ci_low']:.1f}, {100 * rate['ci_high']:.1f}]"
+    return f"{text} ({rate['count']}/{rate['total']})"
+
+
+def avoidance_table(results: Sequence[Path]) -> str:
+    """Markdown: one row per ``avoidance.json`` (sorted by split, model), beside the paper's share."""
+    records = []
+    for path in results:
+        r = read_json(Path(path))
+        if r.get("schema_version") != SCHEMA_VERSION or "policies" not in r:
+            raise BenchmarkError(f"{path} is not an avoidance result (schema version {SCHEMA_VERSION})")
+        records.append(r)
+    records.sort(key=lambda r: (r["split"]["name"], r["model"]["name"], str(r["checkpoint"])))
+    lines = ["| model | split | δ (°) | threshold | sequences | avoided % [95 % CI] | false intervention % "
+             "| oracle avoided % | none avoided % | paper avoided % |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        p, split = r["policies"], r["split"]["name"]
+        paper = PAPER_AVOIDED.get(split)
+        lines.append(
+            f"| {r['model']['name']} ({r['model']['views']}, {r['model']['modality']}) | {split} "
+            f"| {r['settings']['delta_deg']:g} | {r['settings']['threshold']:g} | {r['counts']['sequences']} "
+            f"| {_percent(p['model']['avoided'], ci=True)} | {_percent(p['model']['false_intervention'], ci=True)} "
+            f"| {_percent(p['oracle']['avoided'], ci=False)} | {_percent(p['none']['avoided'], ci=False)} "
+            f"| {'—' if paper is None else f'{100 * paper:.0f}'} |")
+    return "\n".join(lines) + "\n"
+
+
+def rate_text(rate: Rate) -> str:
+    """One summary number for the console, e.g. ``25.0 [0.0, 75.0] (1/4)``."""
+    return _percent(rate.as_dict(), ci=True)
