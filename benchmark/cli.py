@@ -190,7 +190,7 @@ def _cmd_compare(cfg) -> None:
 def _cmd_tables(cfg) -> None:
     from benchmark.avoid.report import RESULT_FILE as AVOIDANCE_FILE
     from benchmark.avoid.report import avoidance_table
-    from benchmark.results.runs import atomic_write_bytes
+    from benchmark.atomic import atomic_write_bytes
     from benchmark.results.tables import build_tables, collect_results, publish_result
 
     runs, leaderboards = Path(cfg.paths.runs), Path(cfg.paths.leaderboards)

@@ -22,7 +22,7 @@ from benchmark.avoid.experiment import AvoidanceResult, check_controls, run_avoi
 from benchmark.avoid.report import FIGURE_DIR, RESULT_FILE, plot_examples, rate_text, result_payload
 from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
-from benchmark.results.runs import write_once_json
+from benchmark.atomic import write_once_json
 from benchmark.train.checkpoint import load_model, resolve_checkpoint
 
 

@@ -14,12 +14,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.patches import Polygon, Rectangle  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
 
-from benchmark.data.show import HEIGHT_CLASSES, height_class  # noqa: E402
+from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
-from benchmark.results.runs import read_json  # noqa: E402
+from benchmark.atomic import read_json  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo
@@ -52,25 +51,10 @@ def result_payload(result: AvoidanceResult, *, provenance: Mapping[str, Any]) ->
             "sequences": per_sequence, "wall_s": result.wall_s}
 
 
-def _draw_plan(ax: Axes, plan: ScenePlan) -> None:
-    x0, y0 = plan.floor_origin
-    res, mask = plan.floor_resolution, plan.floor_mask
-    ax.imshow(mask, origin="lower", cmap="Greys", alpha=0.15, vmin=0, vmax=1,
-              extent=(x0, x0 + mask.shape[1] * res, y0, y0 + mask.shape[0] * res))
-    for room in plan.rooms:
-        ax.add_patch(Rectangle((room[0], room[1]), room[2] - room[0], room[3] - room[1], fill=False, lw=1.2))
-    for it in plan.items:
-        c, s = np.cos(it.yaw), np.sin(it.yaw)
-        corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * it.half_size[:2]
-        color = "dimgray" if it.kind == "wall" else HEIGHT_CLASSES[height_class(it.center[2], it.half_size[2])][1]
-        ax.add_patch(Polygon(corners @ np.array([[c, s], [-s, c]]) + it.center[:2], closed=True, color=color,
-                             alpha=0.5))
-
-
 def plot_sequence(plan: ScenePlan, outcomes: Sequence[SequenceOutcome], path: Path) -> Path:
     """Top-down plan with each policy's pelvis path, its start, heading arrow and collision (x)."""
     fig, ax = plt.subplots(figsize=(7, 6))
-    _draw_plan(ax, plan)
+    draw_plan(ax, plan, alpha=0.5)
     for o in outcomes:
         color, label = POLICY_STYLE[o.policy]
         end = "collides" if o.collision_step is not None else "no collision"

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from benchmark.atomic import atomic_write_json, read_json
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.sim.record import FurnitureItem, SceneResult, ScenePlan
@@ -78,18 +79,6 @@ def plan_from_json(d: dict[str, Any]) -> ScenePlan:
                              yaw=float(i["yaw"]), rgba=np.asarray(i["rgba"])) for i in d["items"]],
         floor_mask=mask, floor_origin=np.asarray(d["floor_origin"]), floor_resolution=float(d["floor_resolution"]),
     )
-
-
-# ----------------------------------------------------------------------------- atomic writes
-
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
-def write_json_atomic(path: Path, obj: Any) -> None:
-    write_bytes_atomic(path, (json.dumps(obj, indent=1) + "\n").encode())
 
 
 def sample_id(sequence_id: str, window_index: int) -> str:
@@ -268,9 +257,9 @@ def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dic
         "sha256": {"labels": labels, "frames": frames, "dataset": combined_sha256(labels, frames)},
         "timings": _sum_timings(m["timings"] for m in metas),
     }
-    write_json_atomic(out_dir / META_FILE, meta)
+    atomic_write_json(out_dir / META_FILE, meta, indent=1, sort_keys=False)
     meta["statistics"] = statistics_fn(open_dataset(out_dir))
-    write_json_atomic(out_dir / META_FILE, meta)
+    atomic_write_json(out_dir / META_FILE, meta, indent=1, sort_keys=False)
     return out_dir
 
 
@@ -314,7 +303,7 @@ class Dataset:
     def scene_plans(self) -> dict[str, ScenePlan]:
         """ScenePlans by scene id (parsed on first use; only pictures and exports need them)."""
         if self._plans is None:
-            plans = [plan_from_json(p) for p in read_json(self.path / SCENES_FILE)]
+            plans = [plan_from_json(p) for p in read_json(self.path / SCENES_FILE, what="dataset file")]
             self._plans = {p.scene_id: p for p in plans}
         return self._plans
 
@@ -329,16 +318,6 @@ class Dataset:
         """Stored (view, frame, y, x) map pixels of the window at table row ``row``."""
         start, count = int(self.windows["map_start"].iat[row]), int(self.windows["map_count"].iat[row])
         return np.asarray(self.map_pixels[start: start + count])
-
-
-def read_json(path: Path) -> Any:
-    """Parse a JSON file; missing or broken files are BenchmarkErrors naming the file."""
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise BenchmarkError(f"dataset file missing: {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise BenchmarkError(f"corrupt dataset file {path}: {e}") from None
 
 
 def _load_array(path: Path, name: str) -> np.ndarray:
@@ -370,7 +349,7 @@ def open_dataset(path: Path | str, *, verify: bool = False) -> Dataset:
     if not (path / META_FILE).exists():
         state = "half-written (generation unfinished; rerun it to resume)" if any(path.iterdir()) else "empty"
         raise BenchmarkError(f"dataset {path} is {state}: {path / META_FILE} is missing")
-    meta = read_json(path / META_FILE)
+    meta = read_json(path / META_FILE, what="dataset file")
     if meta.get("format_version") != FORMAT_VERSION:
         raise BenchmarkError(f"{path / META_FILE}: format version {meta.get('format_version')!r}, "
                              f"this code reads {FORMAT_VERSION}")

@@ -17,6 +17,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from benchmark.atomic import atomic_write_json
 from benchmark.data import format as fmt
 from benchmark.data.paths import load_tier_config
 from benchmark.errors import BenchmarkError
@@ -67,7 +68,7 @@ def _check_generator(out_dir: Path, config: dict[str, Any]) -> None:
                                  f"(differs in {', '.join(diff)}); use another folder or delete it")
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
-        fmt.write_json_atomic(path, config)
+        atomic_write_json(path, config, indent=1, sort_keys=False)
 
 
 def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tuple[int, int] | None = None,

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from benchmark.atomic import atomic_write_json, read_json
 from benchmark.constants import INPUT_FRAMES, NUM_JOINTS, OFFICIAL_NO_COLLISION, VIEWS
 from benchmark.data import format as fmt
 from benchmark.data.generate import GENERATOR_FILE, merge_shards, scene_dir_name
@@ -49,7 +50,7 @@ def export_official(dataset: fmt.Dataset, out: Path) -> Path:
     w = dataset.windows
     for scene_id in sorted(plans):
         (out / scene_id).mkdir(parents=True, exist_ok=True)
-        fmt.write_json_atomic(out / scene_id / PLAN_FILE, fmt.plan_to_json(plans[scene_id]))
+        atomic_write_json(out / scene_id / PLAN_FILE, fmt.plan_to_json(plans[scene_id]), indent=1, sort_keys=False)
     for seq in tqdm(dataset.sequences.itertuples(index=False), total=len(dataset.sequences), desc="export",
                     unit="sequence"):
         d = out / seq.scene_id / seq.sequence_id
@@ -179,7 +180,7 @@ def _read_sequence(d: Path, scene_id: str, fov: float | None, tol: float | None)
 def _read_plan(scene: Path) -> ScenePlan:
     path = scene / PLAN_FILE
     if path.exists():
-        return fmt.plan_from_json(fmt.read_json(path))
+        return fmt.plan_from_json(read_json(path, what="dataset file"))
     return ScenePlan(scene_id=scene.name, rooms=[], items=[], floor_mask=np.zeros((1, 1), bool),
                      floor_origin=np.zeros(2), floor_resolution=1.0)
 
@@ -195,7 +196,7 @@ def import_official(src: Path, out_dir: Path, *, name: str, fov_deg: float | Non
         raise BenchmarkError(f"official layout: no scene folders in {src}")
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg: dict[str, Any] = {"name": name, "kind": "official", "source": str(src), "num_scenes": len(scenes), "seed": 0}
-    fmt.write_json_atomic(out_dir / GENERATOR_FILE, cfg)
+    atomic_write_json(out_dir / GENERATOR_FILE, cfg, indent=1, sort_keys=False)
     for i, scene in enumerate(tqdm(scenes, desc=f"import {name}", unit="scene")):
         seqs = [_read_sequence(d, scene.name, fov_deg, tolerance) for d in sorted(p for p in scene.iterdir() if p.is_dir())]
         target = out_dir / "scenes" / scene_dir_name(i)

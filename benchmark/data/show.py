@@ -13,12 +13,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Polygon, Rectangle  # noqa: E402
 
 from benchmark.constants import INPUT_FRAMES, JOINTS, VIEWS, WINDOW  # noqa: E402
 from benchmark.data.format import DEPTH_SCALE, Dataset  # noqa: E402
 from benchmark.data.loader import gaussian_matrix, heatmaps_from_pixels  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
+from benchmark.sim.record import ScenePlan  # noqa: E402
 
 #: Furniture height classes for the plan (top of the item, or hanging when its bottom is high).
 HEIGHT_CLASSES = (("low (< 0.6 m)", "tab:green"), ("mid (0.6-1.3 m)", "tab:orange"),
@@ -81,11 +83,8 @@ def _views_figure(dataset: Dataset, row: int, sample_id: str, path: Path) -> Non
     plt.close(fig)
 
 
-def _plan_figure(dataset: Dataset, row: int, sample_id: str, path: Path) -> None:
-    r = dataset.windows.iloc[row]
-    plan = dataset.scene_plans()[r["scene_id"]]
-    seq = dataset.sequence_arrays(r["sequence_id"])
-    fig, ax = plt.subplots(figsize=(9, 6.5))
+def draw_plan(ax: Axes, plan: ScenePlan, *, alpha: float = 0.6) -> None:
+    """Floor mask, room outlines and furniture coloured by height class, in world metres."""
     mask = plan.floor_mask
     x0, y0 = plan.floor_origin
     res = plan.floor_resolution
@@ -98,7 +97,15 @@ def _plan_figure(dataset: Dataset, row: int, sample_id: str, path: Path) -> None
         corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * it.half_size[:2]
         pts = corners @ np.array([[c, s], [-s, c]]) + it.center[:2]
         color = "dimgray" if it.kind == "wall" else HEIGHT_CLASSES[height_class(it.center[2], it.half_size[2])][1]
-        ax.add_patch(Polygon(pts, closed=True, color=color, alpha=0.6))
+        ax.add_patch(Polygon(pts, closed=True, color=color, alpha=alpha))
+
+
+def _plan_figure(dataset: Dataset, row: int, sample_id: str, path: Path) -> None:
+    r = dataset.windows.iloc[row]
+    plan = dataset.scene_plans()[r["scene_id"]]
+    seq = dataset.sequence_arrays(r["sequence_id"])
+    fig, ax = plt.subplots(figsize=(9, 6.5))
+    draw_plan(ax, plan)
     xy = seq["trans"][:, :2]
     ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", lw=1, label="walked path")
     start = int(r["start_step"])

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from benchmark.constants import SUBSETS
-from benchmark.data.format import Dataset, open_dataset, write_bytes_atomic
+from benchmark.atomic import atomic_write_bytes
+from benchmark.data.format import Dataset, open_dataset
 from benchmark.data.paths import resolve_data_root
 from benchmark.errors import BenchmarkError, unknown_name
 
@@ -143,7 +144,7 @@ def make_split(dataset: Dataset, seed: int = DEFAULT_SEED) -> dict[str, Any]:
 def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | None = None) -> Path:
     """Make the split of ``dataset`` and write it as ``<folder>/<tier>.v1.json`` (default: splits/)."""
     path = (folder or _splits_dir()) / split_file_name(dataset.name)
-    write_bytes_atomic(path, (json.dumps(make_split(dataset, seed), indent=1) + "\n").encode())
+    atomic_write_bytes(path, (json.dumps(make_split(dataset, seed), indent=1) + "\n").encode())
     return path
 
 

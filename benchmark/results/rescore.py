@@ -80,7 +80,7 @@ def score_command(cfg: DictConfig) -> str:
     payload = {"predictions": str(path), "split": cfg.split.name, "data": cfg.data.name, "counts": scores.counts,
                "metrics": {k: (None if v is None else vars(v)) for k, v in scores.metrics.items()}}
     if cfg.out:
-        from benchmark.results.runs import write_once_json
+        from benchmark.atomic import write_once_json
 
         write_once_json(Path(cfg.out), payload)
     lines = [f"{k:<16} " + ("absent" if v is None else f"{v.value:.4f} [{v.ci_low:.4f}, {v.ci_high:.4f}]")

@@ -1,45 +1,10 @@
-"""Run folders: where a training and its evaluations live, and how they are written safely.
-
-A run folder is never left looking complete after an interruption: every file is written
-to a temporary name and renamed into place, and ``result.json`` is written last.
-"""
+"""Run folder names: one readable key per model variant (writes go through benchmark.atomic)."""
 from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
-
-from benchmark.errors import BenchmarkError
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` so that ``path`` either keeps its old content or has all of the new."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_json(path: Path, payload: Mapping[str, Any]) -> None:
-    atomic_write_bytes(path, (json.dumps(payload, indent=2, sort_keys=True, default=str) + "\n").encode())
-
-
-def write_once_json(path: Path, payload: Mapping[str, Any]) -> None:
-    """Write a final file that must never be replaced (a finished result)."""
-    if path.exists():
-        raise BenchmarkError(f"refusing to overwrite finished file {path}; delete it or choose another run folder")
-    atomic_write_json(path, payload)
 
 
 def model_key(model: Mapping[str, Any], *, size: str) -> str:
@@ -53,12 +18,3 @@ def model_key(model: Mapping[str, Any], *, size: str) -> str:
         digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:8]
         parts.append(f"opt{digest}")
     return "-".join(parts).replace("/", "_")
-
-
-def read_json(path: Path) -> dict[str, Any]:
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise BenchmarkError(f"missing file {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise BenchmarkError(f"corrupt JSON in {path}: {exc}") from None

@@ -19,7 +19,7 @@ CHECKPOINT_NAME = "model.pt"
 
 def save_model(path: Path, *, adapter: nn.Module, model_cfg: Mapping[str, Any], image_size: int,
                meta: Mapping[str, Any]) -> None:
-    from benchmark.results.runs import atomic_write_bytes
+    from benchmark.atomic import atomic_write_bytes
     import io
 
     buffer = io.BytesIO()

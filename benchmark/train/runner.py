@@ -27,7 +27,8 @@ from tqdm.auto import tqdm
 
 from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
-from benchmark.results.runs import atomic_write_bytes, atomic_write_json, model_key, read_json, write_once_json
+from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json, write_once_json
+from benchmark.results.runs import model_key
 
 TRAIN_RECORD = "train.json"
 RESULT_FILE = "result.json"

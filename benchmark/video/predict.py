@@ -27,7 +27,7 @@ from tqdm.auto import tqdm
 
 from benchmark.constants import FPS, INPUT_FRAMES, JOINTS, WINDOW
 from benchmark.errors import BenchmarkError
-from benchmark.results.runs import atomic_write_bytes
+from benchmark.atomic import atomic_write_bytes
 from benchmark.video.reader import VIDEO_SUFFIXES, center_square, is_colour, open_video, resampled_frames
 from benchmark.video.render import blend_heatmap
 

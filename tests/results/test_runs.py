@@ -4,7 +4,8 @@ import pytest
 
 from benchmark.errors import BenchmarkError
 from benchmark.results.provenance import provenance
-from benchmark.results.runs import atomic_write_json, model_key, read_json, write_once_json
+from benchmark.atomic import atomic_write_json, read_json, write_once_json
+from benchmark.results.runs import model_key
 
 
 def test_atomic_write_leaves_no_temporary_files(tmp_path):
@@ -38,11 +39,11 @@ def test_interrupted_write_keeps_old_content(tmp_path, monkeypatch):
 
 
 def test_read_json_errors_name_the_file(tmp_path):
-    with pytest.raises(BenchmarkError, match="missing file .*nope.json"):
+    with pytest.raises(BenchmarkError, match="file missing: .*nope.json"):
         read_json(tmp_path / "nope.json")
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    with pytest.raises(BenchmarkError, match="corrupt JSON in .*bad.json"):
+    with pytest.raises(BenchmarkError, match="corrupt file .*bad.json"):
         read_json(bad)
 
 

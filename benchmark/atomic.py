@@ -1,0 +1,52 @@
+"""Crash-safe file writes and checked JSON reads, shared by datasets, runs and results.
+
+A file written here either keeps its old content or has all of the new one: data goes to a
+temporary name in the same folder (ending in ``.tmp``, which dataset checks treat as
+half-written) and is renamed into place.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from benchmark.errors import BenchmarkError
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_json(path: Path, payload: Any, *, indent: int = 2, sort_keys: bool = True) -> None:
+    text = json.dumps(payload, indent=indent, sort_keys=sort_keys, default=str) + "\n"
+    atomic_write_bytes(path, text.encode())
+
+
+def write_once_json(path: Path, payload: Mapping[str, Any]) -> None:
+    """Write a final file that must never be replaced (a finished result)."""
+    if path.exists():
+        raise BenchmarkError(f"refusing to overwrite finished file {path}; delete it or choose another run folder")
+    atomic_write_json(path, payload)
+
+
+def read_json(path: Path, *, what: str = "file") -> Any:
+    """Parse a JSON file; a missing or broken one is a BenchmarkError naming it (``what`` says which kind)."""
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise BenchmarkError(f"{what} missing: {path}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise BenchmarkError(f"corrupt {what} {path}: {exc}") from None
