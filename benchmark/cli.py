@@ -194,7 +194,7 @@ def _cmd_tables(cfg) -> None:
     from benchmark.results.tables import build_tables, collect_results, publish_result
 
     runs, leaderboards = Path(cfg.paths.runs), Path(cfg.paths.leaderboards)
-    for result in collect_results([runs]):
+    for result in collect_results([runs]) if runs.exists() else []:  # a fresh clone has no runs/
         publish_result(result, leaderboards)
     for path in build_tables(collect_results([leaderboards]), leaderboards):
         print(path)
@@ -205,7 +205,7 @@ def _cmd_tables(cfg) -> None:
         atomic_write_bytes(target, found.read_bytes())
     for folder in sorted({p.parent for p in leaderboards.glob("*/*/avoidance/*.json")}):
         out = folder.parent / "avoidance.md"
-        atomic_write_bytes(out, (avoidance_table(sorted(folder.glob("*.json"))) + "\n").encode())
+        atomic_write_bytes(out, avoidance_table(sorted(folder.glob("*.json"))).encode())
         print(out)
 
 

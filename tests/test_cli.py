@@ -99,3 +99,4 @@ def test_experiment_entry_with_unknown_key_is_rejected():
         "model=copilot_3d_st", "model.views=root", "model.map=false"]
     with pytest.raises(BenchmarkError, match="unknown keys \\['view'\\].*valid keys: model, views, modality, map"):
         entry_overrides({"model": "copilot_3d_st", "view": "root"})
+
