@@ -40,12 +40,7 @@ def _pr_plot(records: list[ResultRecord], split: str, path: Path) -> Path | None
         ax.step(r.curves["pr"]["recall"], r.curves["pr"]["precision"], where="post", label=_label(r) + suffix)
     ax.set(xlabel="recall", ylabel="precision", xlim=(0, 1), ylim=(0, 1.02),
            title=f"Collision prediction (col), {_SPLIT_TITLE[split]}")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path, metadata=_METADATA)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, path, legend_loc="lower left")
 
 
 def _reliability_plot(records: list[ResultRecord], split: str, path: Path) -> Path | None:
@@ -62,8 +57,13 @@ def _reliability_plot(records: list[ResultRecord], split: str, path: Path) -> Pa
         ax.plot([c for c, _ in points], [f for _, f in points], marker="o", markersize=3, label=_label(r) + suffix)
     ax.set(xlabel="mean predicted probability (bin)", ylabel="fraction of positive windows", xlim=(0, 1), ylim=(0, 1),
            title=f"Reliability of col, {_SPLIT_TITLE[split]}")
+    return _finish(fig, ax, path, legend_loc="upper left")
+
+
+def _finish(fig: plt.Figure, ax: plt.Axes, path: Path, *, legend_loc: str) -> Path:
+    """Grid, legend, and a deterministic PNG (fixed metadata, so rebuilt files are byte-identical)."""
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc=legend_loc)
     fig.tight_layout()
     fig.savefig(path, metadata=_METADATA)
     plt.close(fig)
