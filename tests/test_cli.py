@@ -100,3 +100,15 @@ def test_experiment_entry_with_unknown_key_is_rejected():
     with pytest.raises(BenchmarkError, match="unknown keys \\['view'\\].*valid keys: model, views, modality, map"):
         entry_overrides({"model": "copilot_3d_st", "view": "root"})
 
+
+
+def test_multirun_sweep_with_the_joblib_launcher(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "benchmark.cli", "validate", "-m", "model=time2col,prior",
+                           "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"paths.runs={tmp_path}"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    oks = [line for line in proc.stdout.splitlines() if line.startswith("ok: model ")]
+    assert sorted(line.split()[2] for line in oks) == ["prior", "time2col"]
