@@ -81,15 +81,11 @@ def run(cfg: DictConfig) -> Path:
         validate_result(read_json(paths.result))
         print(f"finished run found, reusing it: {paths.eval_dir}")
         return paths.eval_dir
-    started = time.perf_counter()
     context = prepare_data(cfg)
     adapter, train_record = train_or_reuse(cfg, paths, context)
     if not is_rank_zero():
         return paths.eval_dir
-    eval_started = time.perf_counter()
-    evaluate_to_folder(cfg, paths, context, adapter, train_record,
-                       timing={"train_wall_s": train_record["train_wall_s"],
-                               "eval_wall_s": None, "started": started, "eval_started": eval_started})
+    evaluate_to_folder(cfg, paths, context, adapter, train_record, eval_started=time.perf_counter())
     return paths.eval_dir
 
 
@@ -280,7 +276,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
 
 
 def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module,
-                       train_record: Mapping[str, Any], *, timing: dict[str, Any]) -> Path:
+                       train_record: Mapping[str, Any], *, eval_started: float) -> Path:
     from benchmark.results.provenance import provenance
     from benchmark.results.schema import SCHEMA_VERSION, validate_result
     from benchmark.results.scoring import score, write_predictions
@@ -321,8 +317,8 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
         "curves": scores.curves,
         "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed)},
         "provenance": provenance(),
-        "timing": {"train_wall_s": timing["train_wall_s"], "eval_wall_s": round(now - timing["eval_started"], 2),
-                   "total_wall_s": round((train_record["train_wall_s"] or 0) + now - timing["eval_started"], 2)},
+        "timing": {"train_wall_s": train_record["train_wall_s"], "eval_wall_s": round(now - eval_started, 2),
+                   "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
         "training": {k: train_record.get(k) for k in ("best_epoch", "best_val_loss", "epochs", "train_samples")},
     }
     validate_result(result)
