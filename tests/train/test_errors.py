@@ -1,0 +1,83 @@
+"""Every error path of the runner, module, checkpoint and command glue names the bad value."""
+from __future__ import annotations
+
+import pytest
+import torch
+
+from benchmark.cli import main
+from benchmark.contract import AdapterOutput
+from benchmark.errors import BenchmarkError
+from benchmark.registry import build_adapter
+from benchmark.train.checkpoint import load_model, save_model
+from benchmark.train.module import CollisionModule, check_optim_names
+
+
+def _fails(capsys, args, *fragments):
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    for fragment in fragments:
+        assert fragment in err, err
+
+
+def test_unknown_optimizer_and_scheduler():
+    with pytest.raises(BenchmarkError, match="unknown optimizer 'adam'.*Did you mean 'adamw'.*sgd"):
+        check_optim_names({"name": "adam"}, {"name": "constant"})
+    with pytest.raises(BenchmarkError, match="unknown scheduler 'cosin'.*Did you mean 'cosine'"):
+        check_optim_names({"name": "sgd"}, {"name": "cosin"})
+
+
+class _Flaky(torch.nn.Module):
+    """Valid on the first batch (which the harness checks), NaN afterwards."""
+
+    views, modality, predicts_map = ("pelvis",), "rgb", False
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.bias = torch.nn.Parameter(torch.zeros(11))
+        self.calls = 0
+
+    def forward(self, frames: torch.Tensor) -> AdapterOutput:
+        self.calls += 1
+        logits = self.bias.expand(frames.shape[0], 11) * (float("nan") if self.calls > 1 else 1.0)
+        return AdapterOutput(col_logit=logits[:, 10], joint_logits=logits[:, :10])
+
+
+def test_non_finite_loss_names_the_adapter():
+    module = CollisionModule(adapter=_Flaky(), adapter_name="flaky", optimizer={"name": "adamw", "lr": 1e-3},
+                             scheduler={"name": "constant"}, image_size=8)
+    batch = {"frames": torch.rand(2, 1, 5, 3, 8, 8), "col": torch.tensor([1.0, 0.0]), "joint": torch.zeros(2, 10)}
+    module._step(batch, "train")
+    with pytest.raises(BenchmarkError, match="adapter 'flaky': train loss became nan"):
+        module._step(batch, "train")
+
+
+def test_checkpoint_missing_and_corrupt(tmp_path):
+    with pytest.raises(BenchmarkError, match="no checkpoint at .*nowhere.*model.pt"):
+        load_model(tmp_path / "nowhere")
+    adapter = build_adapter("copilot_3d_st", views="root", size="tiny", image_size=32)
+    save_model(tmp_path / "model.pt", adapter=adapter, image_size=32, meta={},
+               model_cfg={"name": "copilot_3d_st", "views": "root", "modality": "rgb", "map": True, "size": "tiny"})
+    loaded, ckpt = load_model(tmp_path)
+    assert ckpt["image_size"] == 32 and not loaded.training
+    (tmp_path / "model.pt").write_bytes((tmp_path / "model.pt").read_bytes()[:100])
+    with pytest.raises(BenchmarkError, match="cannot load checkpoint .*model.pt"):
+        load_model(tmp_path / "model.pt")
+
+
+def test_commands_name_their_missing_arguments(capsys, tmp_path):
+    _fails(capsys, ["show", "data=synth_tiny"], "show needs sample=<sample_id>")
+    _fails(capsys, ["export-official", "data=synth_tiny"], "export-official needs out=DIR")
+    _fails(capsys, ["import-official", f"{tmp_path}"], "import-official needs a source folder and name=NAME")
+    _fails(capsys, ["score", "split=unseen_scenes"], "score needs a predictions file")
+    _fails(capsys, ["compare", f"{tmp_path}/a.parquet"], "compare needs two prediction files")
+
+
+def test_training_made_under_another_protocol_is_not_reused(tmp_path, capsys, tiny_data_root):
+    common = ["run", "model=copilot_3d_st", "model.views=root", "data=synth_tiny", "protocol=smoke",
+              f"paths.data={tiny_data_root}", f"paths.runs={tmp_path}", "bootstrap.replicates=20"]
+    main([*common, "split=unseen_motions"])
+    capsys.readouterr()
+    _fails(capsys, [*common, "split=unseen_scenes", "protocol.optimizer.lr=0.002"],
+           "was made for other data", "protocol_sha256")
