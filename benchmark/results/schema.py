@@ -252,9 +252,12 @@ def load_result(path: Path) -> ResultRecord:
 
 
 def write_result(record: ResultRecord, path: Path) -> Path:
-    """Validate (round-trip) and write ``record`` to ``path``."""
+    """Validate (round-trip) and write ``record`` to ``path`` atomically; a finished result is never replaced."""
+    from benchmark.atomic import atomic_write_bytes
+
+    if path.exists():
+        raise BenchmarkError(f"refusing to overwrite finished file {path}; delete it or choose another run folder")
     text = record.to_json()
     validate_result(json.loads(text), source=str(path))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    atomic_write_bytes(path, text.encode())
     return path

@@ -27,7 +27,7 @@ from tqdm.auto import tqdm
 
 from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
-from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json, write_once_json
+from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json
 from benchmark.results.runs import model_key
 
 TRAIN_RECORD = "train.json"
@@ -76,9 +76,9 @@ def run(cfg: DictConfig) -> Path:
     """Train-or-reuse, evaluate, write the result; returns the run folder."""
     paths = run_paths(cfg)
     if paths.result.exists():
-        from benchmark.results.schema import validate_result
+        from benchmark.results.schema import load_result
 
-        validate_result(read_json(paths.result))
+        load_result(paths.result)
         print(f"finished run found, reusing it: {paths.eval_dir}")
         return paths.eval_dir
     context = prepare_data(cfg)
@@ -278,7 +278,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
 def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module,
                        train_record: Mapping[str, Any], *, eval_started: float) -> Path:
     from benchmark.results.provenance import provenance
-    from benchmark.results.schema import SCHEMA_VERSION, validate_result
+    from benchmark.results.schema import SCHEMA_VERSION, validate_result, write_result
     from benchmark.results.scoring import score, write_predictions
 
     subset = SPLIT_TEST_SUBSET[split_name(cfg)]
@@ -321,6 +321,5 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
                    "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
         "training": {k: train_record.get(k) for k in ("best_epoch", "best_val_loss", "epochs", "train_samples")},
     }
-    validate_result(result)
-    write_once_json(paths.result, result)
+    write_result(validate_result(result, source=str(paths.result)), paths.result)
     return eval_dir

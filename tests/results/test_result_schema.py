@@ -114,3 +114,11 @@ def test_optional_training_summary_and_integer_version() -> None:
     record = validate_result(d)
     assert record.training == {"best_epoch": 3, "best_val_loss": 0.25} and record.data.version == 1
     assert validate_result(result_dict()).training == {}
+
+
+def test_write_result_never_replaces_a_finished_file(tmp_path: Path) -> None:
+    path = write_result(validate_result(result_dict()), tmp_path / "result.json")
+    before = path.read_bytes()
+    with pytest.raises(BenchmarkError, match="refusing to overwrite finished file .*result.json"):
+        write_result(validate_result(result_dict(value=0.9)), path)
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["result.json"]
