@@ -112,3 +112,22 @@ def test_multirun_sweep_with_the_joblib_launcher(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     oks = [line for line in proc.stdout.splitlines() if line.startswith("ok: model ")]
     assert sorted(line.split()[2] for line in oks) == ["prior", "time2col"]
+
+
+def test_registered_adapter_without_config_becomes_model_name(monkeypatch):
+    from benchmark import registry
+    from benchmark.cli import rewrite_overrides
+
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    registry.register_adapter("plugin_net")(lambda **kwargs: None)
+    assert rewrite_overrides(["model=plugin_net", "seed=1"]) == ["model.name=plugin_net", "seed=1"]
+    with pytest.raises(BenchmarkError, match="model=plugin_net,time2col: a sweep must list models that all have configs"):
+        rewrite_overrides(["model=plugin_net,time2col"])
+
+
+def test_experiment_keeps_the_users_other_overrides():
+    from benchmark.train.experiments import carried_overrides
+
+    given = ["experiment=paper_table1", "model=time2col", "model.views=all", "model.options.dim=64",
+             "split=unseen_scenes", "data=synth_tiny", "protocol.max_epochs=2"]
+    assert carried_overrides(given) == ["model.options.dim=64", "data=synth_tiny", "protocol.max_epochs=2"]

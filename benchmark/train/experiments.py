@@ -31,11 +31,14 @@ def entry_overrides(entry: Mapping[str, Any]) -> list[str]:
     return overrides
 
 
-def _user_overrides() -> list[str]:
-    from hydra.core.hydra_config import HydraConfig
+def carried_overrides(task_overrides: list[str]) -> list[str]:
+    """The user's overrides that apply to every run of an experiment.
 
-    dropped = ("experiment=", "model=", "model.", "split=")
-    return [o for o in HydraConfig.get().overrides.task if not o.startswith(dropped)]
+    An entry sets the model, its views/modality/map and the split; everything else the user
+    gave (data, protocol, paths, model.options, ...) is kept.
+    """
+    dropped = ("experiment=", "model=", "split=", *(f"model.{key}=" for key in ENTRY_KEYS[1:]))
+    return [o for o in task_overrides if not o.startswith(dropped)]
 
 
 def run_command(cfg: DictConfig) -> Iterator[Path]:
@@ -47,7 +50,9 @@ def run_command(cfg: DictConfig) -> Iterator[Path]:
         return
     from hydra import compose
 
-    base = _user_overrides()
+    from hydra.core.hydra_config import HydraConfig
+
+    base = carried_overrides(list(HydraConfig.get().overrides.task))
     for entry in experiment.runs:
         for split in experiment.splits:
             sub = compose(config_name="config", overrides=[*base, *entry_overrides(entry), f"split={split}"])
