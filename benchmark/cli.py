@@ -13,7 +13,6 @@ from importlib import resources
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("HYDRA_FULL_ERROR", "0")
 
 from benchmark.errors import BenchmarkError, unknown_name  # noqa: E402
 

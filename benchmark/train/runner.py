@@ -299,7 +299,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
     model = model_config(cfg)
     result = {
         "schema_version": SCHEMA_VERSION,
-        "run_id": str(eval_dir.relative_to(Path(cfg.paths.runs))) if eval_dir.is_relative_to(Path(cfg.paths.runs)) else str(eval_dir),
+        "run_id": str(eval_dir.relative_to(Path(cfg.paths.runs))),  # run_paths puts every run under paths.runs
         "status": "complete",
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "model": {"name": str(model.get("name") or model.get("_target_")), "views": model["views"],
