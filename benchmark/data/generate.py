@@ -57,15 +57,19 @@ def _build_scene(args: tuple[Any, int, str, Simulate | None]) -> tuple[int, floa
     return index, time.perf_counter() - t0
 
 
+def _differs(stored: dict[str, Any], config: dict[str, Any]) -> str:
+    """The generator keys two configs disagree on (a key missing on one side counts)."""
+    return ", ".join(sorted(k for k in set(stored) | set(config) if stored.get(k) != config.get(k)))
+
+
 def _check_generator(out_dir: Path, config: dict[str, Any]) -> None:
     """Refuse to resume a folder that was started with a different generator config."""
     path = out_dir / GENERATOR_FILE
     if path.exists():
         stored = json.loads(path.read_text())
         if stored != config:
-            diff = sorted(k for k in set(stored) | set(config) if stored.get(k) != config.get(k))
             raise BenchmarkError(f"{out_dir} was started with a different generator config "
-                                 f"(differs in {', '.join(diff)}); use another folder or delete it")
+                                 f"(differs in {_differs(stored, config)}); use another folder or delete it")
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_json(path, config, indent=1, sort_keys=False)
@@ -83,7 +87,8 @@ def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tup
     if (out_dir / fmt.META_FILE).exists():
         stored = json.loads((out_dir / fmt.META_FILE).read_text()).get("generator")
         if stored != cfg:
-            raise BenchmarkError(f"{out_dir} already holds a dataset made with a different generator config")
+            raise BenchmarkError(f"{out_dir} already holds a dataset made with a different generator config "
+                                 f"(differs in {_differs(stored or {}, cfg)})")
         return out_dir
     if workers < 1:
         raise BenchmarkError(f"workers must be >= 1, got {workers}")
@@ -156,7 +161,8 @@ def ensure_dataset(tier: str, data_root: Path, *, workers: int) -> Path:
         ds = fmt.open_dataset(out)
         if ds.meta["generator"] != config_to_dict(config):
             raise BenchmarkError(f"dataset {out} was made with a different generator config than "
-                                 f"benchmark/conf/data/{tier}.yaml; delete it to regenerate")
+                                 f"benchmark/conf/data/{tier}.yaml (differs in "
+                                 f"{_differs(ds.meta['generator'], config_to_dict(config))}); delete it to regenerate")
         return out
     print(f"dataset {tier} not found at {out}: generating it ({config.num_scenes} scenes, {workers} workers)")
     return generate_dataset(config, out, workers=workers)

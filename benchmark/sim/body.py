@@ -49,6 +49,7 @@ class Pose:
     elbow: tuple[float, float]   # flexion (forearm swings forward)
     lean: float = 0.0            # torso pitch forward
     head_pitch: float = 0.0
+    arm_out: float = 0.0         # upper-arm abduction; the forearm turns back in by as much
 
 
 def pelvis_height(shape: BodyShape, hip_angle: float) -> float:
@@ -57,9 +58,9 @@ def pelvis_height(shape: BodyShape, hip_angle: float) -> float:
     return s * (ANKLE_Z + HIP_DROP + (THIGH + SHANK) * np.cos(hip_angle))
 
 
-def _down(length: float, angle: float) -> np.ndarray:
-    """A limb of ``length`` hanging down, swung forward (+x) by ``angle``."""
-    return np.array([length * np.sin(angle), 0.0, -length * np.cos(angle)])
+def _down(length: float, angle: float, out: float = 0.0) -> np.ndarray:
+    """A limb of ``length`` hanging down, swung forward (+x) by ``angle`` and sideways (+y) by ``out``."""
+    return length * np.array([np.sin(angle) * np.cos(out), np.sin(out), -np.cos(angle) * np.cos(out)])
 
 
 def joint_positions(shape: BodyShape, pose: Pose) -> np.ndarray:
@@ -83,8 +84,10 @@ def joint_positions(shape: BodyShape, pose: Pose) -> np.ndarray:
         p[J[f"{side}_foot"]] = ankle + s * np.array([0.13, 0.0, -0.05])
         collar = up(0.42, sign * 0.08 * g)
         shoulder = collar + s * np.array([0.0, sign * 0.10 * g, -0.02])
-        elbow = shoulder + s * _down(UPPER_ARM, pose.shoulder[k]) + s * np.array([0, sign * 0.03, 0])
-        wrist = elbow + s * _down(FOREARM, pose.shoulder[k] + pose.elbow[k])
+        # Abducted arms make the elbow the body's widest point, so side-on contacts hit it.
+        out = sign * pose.arm_out
+        elbow = shoulder + s * _down(UPPER_ARM, pose.shoulder[k], out) + s * np.array([0, sign * 0.03, 0])
+        wrist = elbow + s * _down(FOREARM, pose.shoulder[k] + pose.elbow[k], -out)
         p[J[f"{side}_collar"]], p[J[f"{side}_shoulder"]] = collar, shoulder
         p[J[f"{side}_elbow"]], p[J[f"{side}_wrist"]] = elbow, wrist
     c, si = np.cos(pose.yaw), np.sin(pose.yaw)

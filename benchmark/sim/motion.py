@@ -31,6 +31,7 @@ class WalkParams:
     turn_start: float = 1e9             # s, start of one sharp turn (1e9: none)
     turn_angle: float = 0.0             # rad, total sharp-turn angle over turn_duration
     turn_duration: float = 1.5
+    arm_out: float = 0.0                # upper-arm abduction, rad (elbows out)
 
     @property
     def gait_hz(self) -> float:
@@ -59,6 +60,7 @@ def sample_walk(rng: np.random.Generator, speed: tuple[float, float], turn_rate_
         turn_phase=tuple(float(p) for p in rng.uniform(0, 2 * np.pi, 3)),
         turn_start=float(rng.uniform(1.0, 8.0)) if sharp else 1e9,
         turn_angle=float(rng.uniform(np.pi / 4, np.pi / 2) * rng.choice([-1, 1])) if sharp else 0.0,
+        arm_out=float(rng.uniform(0.05, 0.5)),
     )
 
 
@@ -90,7 +92,7 @@ class Walker:
         z = pelvis_height(self.shape, abs(hip_l)) - 0.015 * self.shape.scale * (1 - np.cos(2 * ph)) / 2
         return Pose(pelvis=np.array([self.xy[0], self.xy[1], z]), yaw=self.heading, hip=hips,
                     knee=knees, shoulder=shoulders, elbow=elbows, lean=w.lean,
-                    head_pitch=0.05 * np.sin(2 * ph))
+                    head_pitch=0.05 * np.sin(2 * ph), arm_out=w.arm_out)
 
     def advance(self, heading_delta: float = 0.0) -> None:
         """Turn (smooth turning plus any external ``heading_delta``), then walk one step."""

@@ -90,7 +90,10 @@ def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
 CATALOGUE: dict[str, Kind] = {
     "coffee_table": Kind("low", lambda r: _legged("coffee_table", _u(r, .8, 1.2), _u(r, .5, .7), _u(r, .38, .48))),
     "stool": Kind("low", lambda r: [("stool", (0, 0, .25), (_u(r, .16, .22),) * 2 + (.25,))]),
-    "box": Kind("low", lambda r: [_box("box", _u(r, .3, .7), _u(r, .3, .6), _u(r, .2, .55))]),
+    "box": Kind("low", lambda r: [_box("box", _u(r, .3, .7), _u(r, .3, .6), _u(r, .15, .45))]),
+    "crate": Kind("low", lambda r: [_box("crate", _u(r, .3, .5), _u(r, .25, .4), _u(r, .14, .3))]),
+    "shoe_rack": Kind("low", lambda r: [_box("shoe_rack", _u(r, .6, 1.1), _u(r, .28, .38), _u(r, .2, .35))],
+                      against_wall=True),
     "bed": Kind("low", lambda r: [_box("bed", _u(r, 1.4, 1.8), _u(r, 1.9, 2.1), _u(r, .45, .6))], against_wall=True),
     "table": Kind("mid", lambda r: _legged("table", _u(r, 1.2, 1.8), _u(r, .8, 1.0), _u(r, .72, .78))),
     "desk": Kind("mid", lambda r: _legged("desk", _u(r, 1.0, 1.5), _u(r, .6, .75), _u(r, .72, .78)), against_wall=True),

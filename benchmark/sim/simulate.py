@@ -125,10 +125,11 @@ def sample_body(rng: np.random.Generator, config: SynthConfig) -> BodyShape:
 def run_sequence(sim: SceneSim, config: SynthConfig, seq_id: str, shape: BodyShape, walk: WalkParams,
                  start_xy: np.ndarray, heading: float, *, phase: float = 0.0,
                  steer: Callable[[Rollout], float] | None = None,
-                 timings: dict[str, float] | None = None) -> SequenceRecord | None:
+                 timings: dict[str, float] | None = None, render: bool = True) -> SequenceRecord | None:
     """Roll out to the first collision or MAX_STEPS; None when shorter than MIN_STEPS. Renders kept windows.
 
     ``steer`` returns each step's extra heading change (radians) from the rollout so far.
+    ``render=False`` keeps only the sequence's labels (no windows): label statistics in seconds.
     """
     timings = defaultdict(float) if timings is None else timings
     t0 = time.perf_counter()
@@ -152,7 +153,7 @@ def run_sequence(sim: SceneSim, config: SynthConfig, seq_id: str, shape: BodySha
         trans=np.array(rollout.pelvis, np.float32),
         root_orient=np.array([[0.0, 0.0, np.angle(np.exp(1j * y))] for y in rollout.yaw], np.float32),  # yaw in (-pi, pi]
         joints=np.array(rollout.joints, np.float32), body=shape.as_dict())
-    for w, (start, col) in enumerate(windows(seq.num_steps, seq.collision_step)):
+    for w, (start, col) in enumerate(windows(seq.num_steps, seq.collision_step) if render else ()):
         seq.windows.append(_window(rollout, config, w, start, col, seq.collision_joints, touched, timings))
     return seq
 
@@ -185,8 +186,11 @@ def _window(rollout: Rollout, config: SynthConfig, index: int, start: int, col: 
                         cam_xmat=cam_xmat.astype(np.float32), map_pixels=map_pixels)
 
 
-def simulate_scene(config: SynthConfig, scene_index: int) -> SceneResult:
-    """Generate scene ``scene_index``: deterministic from (config.seed, scene_index)."""
+def simulate_scene(config: SynthConfig, scene_index: int, *, render: bool = True) -> SceneResult:
+    """Generate scene ``scene_index``: deterministic from (config.seed, scene_index).
+
+    ``render=False``: the same rollouts and labels, but no windows (see ``run_sequence``).
+    """
     timings: dict[str, float] = defaultdict(float)
     t0 = time.perf_counter()
     rng = np.random.default_rng([config.seed, scene_index])
@@ -207,7 +211,7 @@ def simulate_scene(config: SynthConfig, scene_index: int) -> SceneResult:
             start, heading = sampler.sample(seq_rng, want_m=want, min_m=walk.speed * MIN_CLEAR_SECONDS)
             seq = run_sequence(sim, config, sequence_id(sid, k), shape, walk, start, heading,
                                phase=float(seq_rng.uniform(0, 2 * np.pi)), steer=None if aimed else steering,
-                               timings=timings)
+                               timings=timings, render=render)
             if seq is not None:
                 sequences.append(seq)
     timings["total"] = time.perf_counter() - t0

@@ -99,3 +99,19 @@ def test_steering_walks_around_a_wall_that_stops_a_straight_walk():
         steered = run_sequence(sim, CONFIG, "s", BODY, WALK, np.zeros(2), 0.0, steer=Steering(StartSampler(plan)))
     assert steered.collision_step is None or steered.collision_step > 150
     assert np.abs(steered.trans[:, 1]).max() > 1.0           # it went around, not through
+
+
+def test_wall_grazed_side_on_with_elbows_out_hits_the_elbow():
+    walk = dataclasses.replace(WALK, arm_amp=0.3, arm_out=0.4)
+    plan = hand_placed_plan("graze", (-1.0, -3.0, 12.0, 3.0), [_box("wall", (5.0, 1.0, 1.3), (6.0, 0.05, 1.3))],
+                            walls=False)
+    with SceneSim(plan, np.random.default_rng(0), image_size=CONFIG.image_size, fov_deg=CONFIG.fov_deg) as sim:
+        seq = run_sequence(sim, CONFIG, "graze_seq_000", BODY, walk, np.array([0.0, 0.0]), 0.12, render=False)
+    assert seq.collision_step is not None and "left_elbow" in _labels(seq)
+    assert not seq.windows    # render=False keeps the labels only
+
+
+def test_crate_at_shin_height_hits_a_foot():
+    seq = _run([_box("crate", (2.0, 0.0, 0.11), (0.2, 1.0, 0.11))])
+    assert seq.collision_step is not None
+    assert _labels(seq) & {"left_foot", "right_foot"} and _labels(seq) <= {"left_foot", "right_foot", "left_leg", "right_leg"}

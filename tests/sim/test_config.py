@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from benchmark.errors import BenchmarkError
-from benchmark.sim.config import SynthConfig
+from benchmark.sim.config import SIM_VERSION, SynthConfig
 
 CONF = Path(__file__).parents[2] / "benchmark" / "conf" / "data"
 BASE = {"name": "t", "seed": 1, "num_scenes": 2, "sequences_per_scene": 3}
@@ -33,9 +33,16 @@ def test_out_of_range_values(bad):
         SynthConfig.from_dict({**BASE, **bad})
 
 
+def test_sim_version_of_other_code_is_refused():
+    assert SynthConfig.from_dict(BASE).sim_version == SIM_VERSION
+    with pytest.raises(BenchmarkError, match=f"sim_version 1 cannot be generated.*valid: {SIM_VERSION}"):
+        SynthConfig.from_dict({**BASE, "sim_version": 1})
+
+
 @pytest.mark.parametrize("tier", ["tiny", "small", "full"])
 def test_tier_yaml_keys_are_exactly_the_fields(tier):
+    """Every field but sim_version, which belongs to the code and is stored with each dataset."""
     doc = yaml.safe_load((CONF / f"synth_{tier}.yaml").read_text())
     assert doc["kind"] == "synth" and doc["name"] == f"synth_{tier}"
-    assert set(doc["generator"]) == {f.name for f in dataclasses.fields(SynthConfig)}
+    assert set(doc["generator"]) == {f.name for f in dataclasses.fields(SynthConfig)} - {"sim_version"}
     assert SynthConfig.from_dict(doc["generator"]).image_size == 64
