@@ -131,7 +131,10 @@ def make_split(dataset: Dataset, seed: int = DEFAULT_SEED) -> dict[str, Any]:
     order = [scenes[i] for i in rng.permutation(len(scenes))]
     n_unseen = max(1, int(round(UNSEEN_SCENE_SHARE * len(scenes))))
     unseen = set(order[:n_unseen])
-    seqs = dataset.sequences.sort_values("sequence_id")
+    # Only sequences with a window: a rollout colliding at step 29 passes the >= 30 steps rule
+    # (DESIGN §2) but its one window ends after the collision, so it has none.
+    seqs = dataset.sequences[dataset.sequences["sequence_id"].isin(dataset.windows["sequence_id"])]
+    seqs = seqs.sort_values("sequence_id")
     held = sorted(seqs.loc[seqs["scene_id"].isin(unseen), "sequence_id"])
     rest = list(seqs.loc[~seqs["scene_id"].isin(unseen), "sequence_id"])
     rest = [rest[i] for i in rng.permutation(len(rest))]

@@ -190,7 +190,8 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": int(cfg.seed),
                               "protocol": cfg.protocol.name}
     if not getattr(adapter, "trainable", True):
-        train_labels = context.dataset.windows.set_index("sequence_id").loc[context.split.subsets["train"]]
+        windows = context.dataset.windows
+        train_labels = windows[windows["sequence_id"].isin(context.split.subsets["train"])]
         adapter.fit_labels(torch.tensor(train_labels["col"].to_numpy(), dtype=torch.float32),
                            torch.tensor(np.stack(train_labels["joint"].to_numpy()), dtype=torch.float32))
         record.update(best_epoch=None, best_val_loss=None, epochs=0)

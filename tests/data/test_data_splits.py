@@ -24,6 +24,14 @@ def test_subsets_partition_sequences(fake_dataset: Dataset, fake_split: Split) -
     check_split_matches(fake_split, fake_dataset)
 
 
+def test_sequences_without_windows_are_left_out(fake_dataset: Dataset) -> None:
+    gone = fake_dataset.sequences["sequence_id"].iloc[0]
+    windows = fake_dataset.windows[fake_dataset.windows["sequence_id"] != gone]
+    subsets = make_split(dataclasses.replace(fake_dataset, windows=windows), 0)["subsets"]
+    listed = {s for ids in subsets.values() for s in ids}
+    assert gone not in listed and listed == set(windows["sequence_id"])
+
+
 def test_deterministic(fake_dataset: Dataset) -> None:
     assert make_split(fake_dataset, 0) == make_split(fake_dataset, 0)
     assert make_split(fake_dataset, 0)["subsets"] != make_split(fake_dataset, 1)["subsets"]
