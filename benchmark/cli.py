@@ -76,7 +76,8 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
 
             missing = [c for c in choices if c not in names]
             if missing:
-                root = resolve_data_root(None)
+                given = [a.partition("=")[2] for a in args if a.startswith("paths.data=")]
+                root = resolve_data_root(given[-1] if given else None)
                 if all((root / c / "dataset.json").exists() for c in missing) and len(choices) == 1:
                     out.append(f"data.name={value}")  # an imported (native) dataset without a tier config
                     out.append("data.kind=native")

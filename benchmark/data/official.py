@@ -21,6 +21,8 @@ from benchmark.atomic import atomic_write_json, read_json
 from benchmark.constants import INPUT_FRAMES, NUM_JOINTS, OFFICIAL_NO_COLLISION, VIEWS
 from benchmark.data import format as fmt
 from benchmark.data.generate import GENERATOR_FILE, merge_shards, scene_dir_name
+from benchmark.data.paths import tier_names
+from benchmark.data.splits import write_split
 from benchmark.errors import BenchmarkError
 from benchmark.sim.cameras import visible_pixels
 from benchmark.sim.label import windows as window_starts
@@ -187,7 +189,14 @@ def _read_plan(scene: Path) -> ScenePlan:
 
 def import_official(src: Path, out_dir: Path, *, name: str, fov_deg: float | None = None,
                     tolerance: float | None = None) -> Path:
-    """Read a release-layout folder into a native dataset at ``out_dir`` (labels recomputed)."""
+    """Read a release-layout folder into a native dataset at ``out_dir`` (labels recomputed).
+
+    With two or more scenes the dataset gets its split (``<out_dir>/<name>.v1.json``), so
+    ``copilot-bench run data=<name>`` works right away.
+    """
+    if name in tier_names():
+        raise BenchmarkError(f"import name {name!r} is a shipped synth tier; choose another "
+                             f"(taken: {', '.join(tier_names())})")
     src, out_dir = Path(src), Path(out_dir)
     if not src.is_dir():
         raise BenchmarkError(f"official layout: folder not found: {src}")
@@ -203,4 +212,7 @@ def import_official(src: Path, out_dir: Path, *, name: str, fov_deg: float | Non
         if target.exists():
             shutil.rmtree(target)
         fmt.write_scene(SceneResult(plan=_read_plan(scene), sequences=seqs), target)
-    return merge_shards(out_dir, progress=False)
+    merge_shards(out_dir, progress=False)
+    if len(scenes) >= 2:
+        write_split(fmt.open_dataset(out_dir), folder=out_dir)
+    return out_dir

@@ -22,7 +22,7 @@ import numpy as np
 from benchmark.constants import SUBSETS
 from benchmark.atomic import atomic_write_bytes
 from benchmark.data.format import Dataset, open_dataset
-from benchmark.data.paths import resolve_data_root
+from benchmark.data.paths import resolve_data_root, tier_names
 from benchmark.errors import BenchmarkError, unknown_name
 
 SPLIT_VERSION = 1
@@ -93,6 +93,22 @@ def load_split(tier: str) -> Split:
     return read_split(folder / split_file_name(tier))
 
 
+def split_for_dataset(dataset: Dataset) -> Split:
+    """The split of an opened dataset: the shipped file of a synth tier, else the dataset's own.
+
+    An imported (native) dataset carries its split as ``<dataset folder>/<name>.v1.json``
+    (``import-official`` writes it), because the shipped ``splits/`` folder is read-only package data.
+    """
+    folder = _splits_dir()
+    if (folder / split_file_name(dataset.name)).exists():
+        return read_split(folder / split_file_name(dataset.name))
+    own = Path(dataset.path) / split_file_name(dataset.name)
+    if not own.exists():
+        raise BenchmarkError(f"dataset {dataset.name!r} has no split: neither {own} nor a shipped split; "
+                             f"make one with `python -m benchmark.data.splits make {dataset.name}`")
+    return read_split(own)
+
+
 def check_split_matches(split: Split, dataset: Dataset) -> None:
     """Fail unless ``split`` was made from exactly this dataset's labels."""
     if split.labels_sha256 != dataset.labels_sha256:
@@ -145,8 +161,14 @@ def make_split(dataset: Dataset, seed: int = DEFAULT_SEED) -> dict[str, Any]:
 
 
 def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | None = None) -> Path:
-    """Make the split of ``dataset`` and write it as ``<folder>/<tier>.v1.json`` (default: splits/)."""
-    path = (folder or _splits_dir()) / split_file_name(dataset.name)
+    """Make the split of ``dataset`` and write it as ``<folder>/<tier>.v1.json``.
+
+    Default folder: the shipped ``splits/`` for a synth tier, the dataset's own folder otherwise
+    (where ``split_for_dataset`` looks).
+    """
+    if folder is None:
+        folder = _splits_dir() if dataset.name in tier_names() else Path(dataset.path)
+    path = folder / split_file_name(dataset.name)
     atomic_write_bytes(path, (json.dumps(make_split(dataset, seed), indent=1) + "\n").encode())
     return path
 
@@ -154,7 +176,7 @@ def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | No
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmark.data.splits")
     sub = parser.add_subparsers(dest="cmd", required=True)
-    mk = sub.add_parser("make", help="write splits/<tier>.v1.json from the generated dataset")
+    mk = sub.add_parser("make", help="write splits/<tier>.v1.json (an imported dataset: into its folder)")
     mk.add_argument("tier")
     mk.add_argument("--data-root", default=None)
     mk.add_argument("--seed", type=int, default=DEFAULT_SEED)

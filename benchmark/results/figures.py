@@ -198,7 +198,7 @@ def figures_command(cfg: Any) -> None:
 
     from benchmark.data.format import open_dataset
     from benchmark.data.paths import resolve_data_root
-    from benchmark.data.splits import load_split
+    from benchmark.data.splits import split_for_dataset
 
     if not cfg.checkpoint:
         raise BenchmarkError("figures needs checkpoint=<run folder> (the <split>/ folder, or the training folder)")
@@ -207,6 +207,6 @@ def figures_command(cfg: Any) -> None:
     data_name = str(OmegaConf.load(folder / CONFIG).data.name)
     dataset = open_dataset(resolve_data_root(cfg.paths.data) / data_name)
     out = Path(cfg.out) if cfg.out else Path("figures") / folder.parent.name / folder.name
-    for path in make_figures(folder, out, dataset=dataset, split=load_split(data_name),
+    for path in make_figures(folder, out, dataset=dataset, split=split_for_dataset(dataset),
                              samples=cfg.get("samples", 4), attention_run=other):
         print(path)

@@ -99,12 +99,15 @@ def prepare_data(cfg: DictConfig) -> DataContext:
     from benchmark.data.format import open_dataset
     from benchmark.data.generate import ensure_dataset
     from benchmark.data.paths import resolve_data_root
-    from benchmark.data.splits import check_split_matches, load_split
+    from benchmark.data.splits import check_split_matches, split_for_dataset
 
     root = resolve_data_root(cfg.paths.data)
-    folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers))
+    if cfg.data.get("kind") == "native":       # imported: never generated, carries its own split
+        folder = root / str(cfg.data.name)
+    else:
+        folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers))
     dataset = open_dataset(folder)
-    split = load_split(cfg.data.name)
+    split = split_for_dataset(dataset)
     check_split_matches(split, dataset)
     return DataContext(dataset=dataset, split=split)
 

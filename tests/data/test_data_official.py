@@ -9,6 +9,7 @@ import pytest
 
 from benchmark.data.format import Dataset, open_dataset
 from benchmark.data.official import export_official, import_official
+from benchmark.data.splits import check_split_matches, split_for_dataset
 from benchmark.errors import BenchmarkError
 
 
@@ -35,6 +36,15 @@ def test_round_trip_keeps_labels(exported: Path, fake_dataset: Dataset, tmp_path
     assert back.labels_sha256 == fake_dataset.labels_sha256
     assert back.meta["sha256"]["frames"] == fake_dataset.meta["sha256"]["frames"]
     assert sorted(back.scene_plans()) == sorted(fake_dataset.scene_plans())
+    split = split_for_dataset(back)              # the import wrote the dataset's own split
+    assert split.path == tmp_path / "back" / f"{fake_dataset.name}.v1.json"
+    check_split_matches(split, back)
+
+
+def test_import_refuses_a_shipped_tier_name(exported: Path, tmp_path: Path) -> None:
+    with pytest.raises(BenchmarkError, match="import name 'synth_small' is a shipped synth tier.*synth_tiny"):
+        import_official(exported, tmp_path / "x", name="synth_small")
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.fixture()
@@ -42,6 +52,7 @@ def broken(exported: Path, tmp_path: Path) -> tuple[Path, Path]:
     copy = Path(shutil.copytree(exported, tmp_path / "copy"))
     seq = next(p for p in sorted((copy / "scene_0001").iterdir()) if p.is_dir())
     return copy, seq
+
 
 
 def test_missing_label_file(broken: tuple[Path, Path], tmp_path: Path) -> None:

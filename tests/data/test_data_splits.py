@@ -9,7 +9,8 @@ import pytest
 
 from benchmark.constants import SUBSETS
 from benchmark.data.format import Dataset
-from benchmark.data.splits import Split, check_split_matches, load_split, make_split, read_split, write_split
+from benchmark.data.splits import (Split, check_split_matches, load_split, make_split, read_split,
+                                   split_for_dataset, write_split)
 from benchmark.errors import BenchmarkError
 
 
@@ -30,6 +31,15 @@ def test_sequences_without_windows_are_left_out(fake_dataset: Dataset) -> None:
     subsets = make_split(dataclasses.replace(fake_dataset, windows=windows), 0)["subsets"]
     listed = {s for ids in subsets.values() for s in ids}
     assert gone not in listed and listed == set(windows["sequence_id"])
+
+
+def test_dataset_without_a_split_says_how_to_make_one(fake_dataset: Dataset, tmp_path: Path) -> None:
+    moved = dataclasses.replace(fake_dataset, path=tmp_path)
+    with pytest.raises(BenchmarkError, match=rf"dataset 'fake_tiny' has no split: neither {tmp_path}/fake_tiny.v1.json"
+                                             r".*python -m benchmark.data.splits make fake_tiny"):
+        split_for_dataset(moved)
+    assert write_split(moved) == tmp_path / "fake_tiny.v1.json"     # not a shipped tier: its own folder
+    assert split_for_dataset(moved).path == tmp_path / "fake_tiny.v1.json"
 
 
 def test_deterministic(fake_dataset: Dataset) -> None:

@@ -109,3 +109,22 @@ def test_validate_predictions_file(finished, capsys, tiny_data_root):
     main(["validate", f"predictions={folder / 'predictions.parquet'}", "split=unseen_scenes", "data=synth_tiny",
           f"paths.data={tiny_data_root}"])
     assert capsys.readouterr().out.startswith("ok: ")
+
+
+def test_imported_dataset_runs_with_its_own_split(tmp_path, capsys, tiny_data_root):
+    """export-official -> import-official -> run: a native dataset needs no tier config or shipped split."""
+    import hashlib
+
+    from benchmark.data.format import open_dataset
+    from benchmark.data.official import export_official
+
+    release = export_official(open_dataset(tiny_data_root / "synth_tiny"), tmp_path / "release")
+    data = tmp_path / "data"
+    main(["import-official", str(release), "name=imported", f"paths.data={data}"])
+    main(["run", "model=prior", "data=imported", "split=unseen_scenes", "protocol=smoke", f"paths.data={data}",
+          f"paths.runs={tmp_path / 'runs'}", "bootstrap.replicates=50"])
+    folder = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    result = json.loads((folder / "result.json").read_text())
+    split_file = data / "imported" / "imported.v1.json"
+    assert result["data"]["name"] == "imported" and "runs/imported/smoke/" in str(folder)
+    assert result["split"]["sha256"] == hashlib.sha256(split_file.read_bytes()).hexdigest()
