@@ -1,7 +1,7 @@
 # The default protocol: sized so that every training behind Tables 1 and 2 on synth_small
 # (8 trainings, each evaluated on both splits) fits in about 90 minutes on a 2-core CPU.
 # Each epoch draws 100 random batches of the training subset (800 windows), so a training
-# sees 4,800 windows (about 1.1 passes over synth_small's 4,420 training windows); model
+# sees 4,800 windows (about 1.1 passes over synth_small's 4,392 training windows); model
 # selection uses the val loss on 256 val windows after every epoch.
 # fp32 eager (bf16 autocast is far slower on CPUs without AMX).
 name: cpu
