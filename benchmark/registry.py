@@ -13,13 +13,13 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from benchmark.constants import ROOT_VIEW, VIEWS
+from benchmark.constants import VIEWS
 from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.views import resolve_views
 
 ENTRY_POINT_GROUP = "copilot_bench.adapters"
 MODALITIES: tuple[str, ...] = ("rgb", "depth")
 SIZES: tuple[str, ...] = ("tiny", "cpu", "paper")
-VIEW_PRESETS: tuple[str, ...] = ("all", "root")
 CONFIG_KEYS: tuple[str, ...] = ("name", "_target_", "views", "modality", "map", "size", "options")
 _CONF_DIR = Path(__file__).parent / "conf" / "model"
 
@@ -80,25 +80,6 @@ def get_adapter_factory(name: str) -> Callable[..., Any]:
     return _REGISTRY.get(name) or register_adapter(name)(factory)
 
 
-def resolve_views(views: str | Sequence[str]) -> tuple[str, ...]:
-    """``"all"``, ``"root"`` or a list of view names -> view names in dataset order."""
-    if isinstance(views, str):
-        if views == "all":
-            return VIEWS
-        if views == "root":
-            return (ROOT_VIEW,)
-        raise BenchmarkError(
-            f"unknown views {views!r}. Valid: {', '.join(VIEW_PRESETS)} or a list of {', '.join(VIEWS)}"
-        )
-    chosen = list(views)
-    for view in chosen:
-        if view not in VIEWS:
-            raise unknown_name("view", view, VIEWS)
-    if not chosen or len(set(chosen)) != len(chosen):
-        raise BenchmarkError(f"views {chosen!r} must be a non-empty list without repeats of {', '.join(VIEWS)}")
-    return tuple(v for v in VIEWS if v in chosen)
-
-
 def _check_choice(kind: str, value: object, choices: tuple[str, ...]) -> None:
     if value not in choices:
         raise BenchmarkError(f"unknown {kind} {value!r}. Valid: {', '.join(choices)}")
@@ -120,7 +101,8 @@ def _build(
     if not isinstance(map, bool):
         raise BenchmarkError(f"map must be true or false, got {map!r}")
     model = factory(
-        views=resolve_views(views), modality=modality, map=map, image_size=image_size, size=size, **dict(options)
+        views=tuple(v for v in VIEWS if v in resolve_views(views)),  # canonical dataset order
+        modality=modality, map=map, image_size=image_size, size=size, **dict(options)
     )
     missing = [a for a in ("views", "modality", "predicts_map", "forward") if not hasattr(model, a)]
     if missing:

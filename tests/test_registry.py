@@ -79,8 +79,8 @@ def test_unknown_name_did_you_mean():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"views": "some"}, "unknown views 'some'. Valid: all, root or a list of pelvis"),
-        ({"views": ["pelvis", "nose"]}, "unknown view 'nose'. Valid: head"),
+        ({"views": "some"}, "unknown view 'some'. Valid: all, head"),
+        ({"views": ["pelvis", "nose"]}, "unknown view 'nose'. Valid: all, head"),
         ({"views": []}, "must be a non-empty list without repeats"),
         ({"views": ["head", "head"]}, "must be a non-empty list without repeats"),
         ({"modality": "ir"}, "unknown modality 'ir'. Valid: rgb, depth"),

@@ -15,24 +15,13 @@ import pandas as pd
 import torch
 from torch.utils.data import Dataset as TorchDataset
 
-from benchmark.constants import NUM_FRAMES, NUM_JOINTS, ROOT_VIEW, VIEWS
+from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
 from benchmark.data.format import DEPTH_SCALE, Dataset, open_dataset
 from benchmark.data.splits import Split, check_split_matches
 from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.views import resolve_views
 
 MODALITIES = ("rgb", "depth")
-VIEW_PRESETS = {"all": list(VIEWS), "root": [ROOT_VIEW]}
-
-
-def resolve_views(views: str | Sequence[str]) -> list[str]:
-    """``"all"``, ``"root"``, one view name or a list of them, in the caller's order."""
-    names = VIEW_PRESETS.get(views, [views]) if isinstance(views, str) else list(views)
-    if not names:
-        raise BenchmarkError(f"views must not be empty; valid: {', '.join(VIEWS)}, or 'all' / 'root'")
-    for v in names:
-        if v not in VIEWS:
-            raise unknown_name("view", v, [*VIEWS, *VIEW_PRESETS])
-    return names
 
 
 def gaussian_matrix(n: int, sigma: float) -> np.ndarray:
@@ -76,7 +65,7 @@ class WindowDataset(TorchDataset):
         if not heatmap_sigma >= 0:
             raise BenchmarkError(f"heatmap_sigma must be >= 0, got {heatmap_sigma}")
         self.split, self.subset, self.modality = split, subset, modality
-        self.views = resolve_views(views)
+        self.views = list(resolve_views(views))
         self._view_idx = np.array([VIEWS.index(v) for v in self.views])
         self._view_pos = np.full(len(VIEWS), -1)
         self._view_pos[self._view_idx] = np.arange(len(self.views))

@@ -52,20 +52,36 @@ def _load(cfg: DictConfig, path: str | Path):
         predictions, maps = read_predictions(folder)
     except (ValueError, OSError) as exc:  # unreadable parquet or a truncated maps.npy
         raise BenchmarkError(f"cannot read predictions in {folder}: {exc}") from None
-    views = _views_of_maps(maps)
+    views = _views_of_maps(maps, folder)
     labels, data = _labels_and_loader(cfg, views=views)
     map_shape = None if maps is None else (len(labels), len(views), *maps.shape[2:])
     predictions = validate_predictions(predictions, labels, maps=maps, map_shape=map_shape)
     return predictions_path, predictions, maps, labels, data
 
 
-def _views_of_maps(maps: np.ndarray | None) -> list[str] | None:
+def _views_of_maps(maps: np.ndarray | None, folder: Path) -> list[str] | None:
+    """The views of saved maps: ``model.views`` of the run's ``config.yaml`` beside them when
+    there is one (any view list), else inferred from the shape (1 = root, 6 = all views)."""
+    from omegaconf import OmegaConf
+
     from benchmark.constants import ROOT_VIEW, VIEWS
+    from benchmark.views import resolve_views
 
     if maps is None:
         return None
-    if maps.ndim != 5 or maps.shape[1] not in (1, len(VIEWS)):
-        raise BenchmarkError(f"maps.npy has shape {tuple(maps.shape)}; expected [N, 1 or {len(VIEWS)}, T, H, W]")
+    if maps.ndim != 5:
+        raise BenchmarkError(f"maps.npy has shape {tuple(maps.shape)}; expected [N, V, T, H, W]")
+    config = folder / "config.yaml"
+    stored = OmegaConf.select(OmegaConf.load(config), "model.views") if config.is_file() else None
+    if stored is not None:
+        chosen = resolve_views(stored if isinstance(stored, str) else list(stored))
+        views = [v for v in VIEWS if v in chosen]      # adapters emit maps in dataset order
+        if maps.shape[1] != len(views):
+            raise BenchmarkError(f"maps.npy has {maps.shape[1]} views but {config} says model.views={views}")
+        return views
+    if maps.shape[1] not in (1, len(VIEWS)):
+        raise BenchmarkError(f"maps.npy has {maps.shape[1]} views; without a config.yaml (model.views) beside "
+                             f"it, maps must hold 1 (root) or {len(VIEWS)} (all) views")
     return [ROOT_VIEW] if maps.shape[1] == 1 else list(VIEWS)
 
 

@@ -128,3 +128,26 @@ def test_imported_dataset_runs_with_its_own_split(tmp_path, capsys, tiny_data_ro
     split_file = data / "imported" / "imported.v1.json"
     assert result["data"]["name"] == "imported" and "runs/imported/smoke/" in str(folder)
     assert result["split"]["sha256"] == hashlib.sha256(split_file.read_bytes()).hexdigest()
+
+
+def test_score_reads_the_views_of_maps_from_the_run_config(finished, capsys, tmp_path, tiny_data_root):
+    """Maps of a custom view list score when config.yaml names the views; otherwise a clear error."""
+    import numpy as np
+
+    runs, folder = finished
+    sub = tmp_path / "two_views"
+    sub.mkdir()
+    shutil.copy(folder / "predictions.parquet", sub)
+    np.save(sub / "maps.npy", np.load(folder / "maps.npy")[:, [1, 5]])      # head, right_knee
+    args = ["score", str(sub / "predictions.parquet"), "split=unseen_scenes", "data=synth_tiny", "protocol=smoke",
+            f"paths.data={tiny_data_root}", "bootstrap.replicates=20"]
+    with pytest.raises(SystemExit):
+        main(args)
+    assert "maps.npy has 2 views; without a config.yaml (model.views) beside it" in capsys.readouterr().err
+    (sub / "config.yaml").write_text("model:\n  views: [right_knee, head]\n")
+    main(args)
+    assert any(line.startswith("kl ") for line in capsys.readouterr().out.splitlines())
+    (sub / "config.yaml").write_text("model:\n  views: root\n")
+    with pytest.raises(SystemExit):
+        main(args)
+    assert "maps.npy has 2 views but" in capsys.readouterr().err
