@@ -13,9 +13,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from benchmark.constants import VIEWS
 from benchmark.errors import BenchmarkError, unknown_name
-from benchmark.views import resolve_views
+from benchmark.views import canonical_views
 
 ENTRY_POINT_GROUP = "copilot_bench.adapters"
 MODALITIES: tuple[str, ...] = ("rgb", "depth")
@@ -101,8 +100,7 @@ def _build(
     if not isinstance(map, bool):
         raise BenchmarkError(f"map must be true or false, got {map!r}")
     model = factory(
-        views=tuple(v for v in VIEWS if v in resolve_views(views)),  # canonical dataset order
-        modality=modality, map=map, image_size=image_size, size=size, **dict(options)
+        views=canonical_views(views), modality=modality, map=map, image_size=image_size, size=size, **dict(options)
     )
     missing = [a for a in ("views", "modality", "predicts_map", "forward") if not hasattr(model, a)]
     if missing:

@@ -19,3 +19,9 @@ def resolve_views(views: str | Sequence[str]) -> tuple[str, ...]:
         raise BenchmarkError(f"views {list(names)!r} must be a non-empty list without repeats of "
                              f"{', '.join(VIEWS)}, or one of {', '.join(VIEW_PRESETS)}")
     return names
+
+
+def canonical_views(views: str | Sequence[str]) -> tuple[str, ...]:
+    """``resolve_views`` in dataset order: how adapters hold their views and emit their maps."""
+    chosen = resolve_views(views)
+    return tuple(v for v in VIEWS if v in chosen)

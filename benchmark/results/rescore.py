@@ -65,7 +65,7 @@ def _views_of_maps(maps: np.ndarray | None, folder: Path) -> list[str] | None:
     from omegaconf import OmegaConf
 
     from benchmark.constants import ROOT_VIEW, VIEWS
-    from benchmark.views import resolve_views
+    from benchmark.views import canonical_views
 
     if maps is None:
         return None
@@ -74,8 +74,7 @@ def _views_of_maps(maps: np.ndarray | None, folder: Path) -> list[str] | None:
     config = folder / "config.yaml"
     stored = OmegaConf.select(OmegaConf.load(config), "model.views") if config.is_file() else None
     if stored is not None:
-        chosen = resolve_views(stored if isinstance(stored, str) else list(stored))
-        views = [v for v in VIEWS if v in chosen]      # adapters emit maps in dataset order
+        views = list(canonical_views(stored if isinstance(stored, str) else list(stored)))
         if maps.shape[1] != len(views):
             raise BenchmarkError(f"maps.npy has {maps.shape[1]} views but {config} says model.views={views}")
         return views

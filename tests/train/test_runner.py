@@ -138,9 +138,13 @@ def test_score_reads_the_views_of_maps_from_the_run_config(finished, capsys, tmp
     sub = tmp_path / "two_views"
     sub.mkdir()
     shutil.copy(folder / "predictions.parquet", sub)
-    np.save(sub / "maps.npy", np.load(folder / "maps.npy")[:, [1, 5]])      # head, right_knee
     args = ["score", str(sub / "predictions.parquet"), "split=unseen_scenes", "data=synth_tiny", "protocol=smoke",
             f"paths.data={tiny_data_root}", "bootstrap.replicates=20"]
+    np.save(sub / "maps.npy", np.load(folder / "maps.npy")[:, 1])            # one view, no view axis
+    with pytest.raises(SystemExit):
+        main(args)
+    assert "maps.npy has shape" in capsys.readouterr().err
+    np.save(sub / "maps.npy", np.load(folder / "maps.npy")[:, [1, 5]])      # head, right_knee
     with pytest.raises(SystemExit):
         main(args)
     assert "maps.npy has 2 views; without a config.yaml (model.views) beside it" in capsys.readouterr().err
