@@ -45,16 +45,29 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
+def _json_bytes(payload: Any, *, indent: int = 2, sort_keys: bool = True) -> bytes:
+    return (json.dumps(payload, indent=indent, sort_keys=sort_keys, default=str) + "\n").encode()
+
+
 def atomic_write_json(path: Path, payload: Any, *, indent: int = 2, sort_keys: bool = True) -> None:
-    text = json.dumps(payload, indent=indent, sort_keys=sort_keys, default=str) + "\n"
-    atomic_write_bytes(path, text.encode())
+    atomic_write_bytes(path, _json_bytes(payload, indent=indent, sort_keys=sort_keys))
+
+
+def refuse_overwrite(path: Path, *, hint: str = "delete it or choose another run folder") -> None:
+    """Fail if the finished file ``path`` exists; call it early too, before work that would end in it."""
+    if path.exists():
+        raise BenchmarkError(f"refusing to overwrite finished file {path}; {hint}")
+
+
+def write_once_bytes(path: Path, data: bytes) -> None:
+    """Write a final file that must never be replaced (a finished result), all or nothing."""
+    refuse_overwrite(path)
+    atomic_write_bytes(path, data)
 
 
 def write_once_json(path: Path, payload: Mapping[str, Any]) -> None:
-    """Write a final file that must never be replaced (a finished result)."""
-    if path.exists():
-        raise BenchmarkError(f"refusing to overwrite finished file {path}; delete it or choose another run folder")
-    atomic_write_json(path, payload)
+    """:func:`write_once_bytes` of ``payload`` as sorted, indented JSON."""
+    write_once_bytes(path, _json_bytes(payload))
 
 
 def read_json(path: Path, *, what: str = "file") -> Any:

@@ -95,10 +95,13 @@ def _cmd_run(cfg) -> None:
     from benchmark.train.experiments import run_command
     from benchmark.train.runner import is_rank_zero
 
-    for folder in run_command(cfg):
-        last = folder
+    folders = list(run_command(cfg))
+    if not folders:  # only an experiment can yield no run
+        e = cfg.experiment
+        raise BenchmarkError(f"experiment {e.name!r} ran nothing: it lists {len(e.runs)} run(s) and splits "
+                             f"{list(e.splits)}; it needs at least one of each")
     if is_rank_zero():
-        print(last)
+        print(folders[-1])
 
 
 def _cmd_generate(cfg) -> None:
@@ -188,25 +191,13 @@ def _cmd_compare(cfg) -> None:
 
 
 def _cmd_tables(cfg) -> None:
-    from benchmark.avoid.report import RESULT_FILE as AVOIDANCE_FILE
-    from benchmark.avoid.report import avoidance_table
-    from benchmark.atomic import atomic_write_bytes
-    from benchmark.results.tables import build_tables, collect_results, publish_result
+    from benchmark.avoid.report import publish_avoidance
+    from benchmark.results.tables import build_tables, collect_results, publish_results
 
     runs, leaderboards = Path(cfg.paths.runs), Path(cfg.paths.leaderboards)
-    for result in collect_results([runs]) if runs.exists() else []:  # a fresh clone has no runs/
-        publish_result(result, leaderboards)
-    for path in build_tables(collect_results([leaderboards]), leaderboards):
+    publish_results(collect_results([runs]) if runs.exists() else [], leaderboards)  # a fresh clone has no runs/
+    for path in [*build_tables(collect_results([leaderboards]), leaderboards), *publish_avoidance(runs, leaderboards)]:
         print(path)
-    # Avoidance results are copied beside the tables too, so they rebuild from committed files.
-    for found in sorted(runs.rglob(AVOIDANCE_FILE)) if runs.exists() else []:
-        rel = found.relative_to(runs)  # <data>/<protocol>/<model-key>/<split>/avoidance.json
-        target = leaderboards / rel.parts[0] / rel.parts[1] / "avoidance" / f"{rel.parts[2]}__{rel.parts[3]}.json"
-        atomic_write_bytes(target, found.read_bytes())
-    for folder in sorted({p.parent for p in leaderboards.glob("*/*/avoidance/*.json")}):
-        out = folder.parent / "avoidance.md"
-        atomic_write_bytes(out, avoidance_table(sorted(folder.glob("*.json"))).encode())
-        print(out)
 
 
 def _cmd_profile(cfg) -> None:

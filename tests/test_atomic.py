@@ -4,7 +4,8 @@ import stat
 
 import pytest
 
-from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json, write_once_json
+from benchmark.atomic import (atomic_write_bytes, atomic_write_json, read_json, refuse_overwrite, write_once_bytes,
+                             write_once_json)
 from benchmark.errors import BenchmarkError
 
 
@@ -31,3 +32,14 @@ def test_write_once_refuses_to_replace(tmp_path):
     with pytest.raises(BenchmarkError, match=f"refusing to overwrite finished file {path}"):
         write_once_json(path, {"x": 2})
     assert read_json(path) == {"x": 1}
+
+
+def test_write_once_bytes_refuses_to_replace_and_refuse_overwrite_takes_a_hint(tmp_path):
+    path = tmp_path / "avoidance.json"
+    refuse_overwrite(path)  # nothing there yet
+    write_once_bytes(path, b"first")
+    with pytest.raises(BenchmarkError, match=f"refusing to overwrite finished file {path}; delete it or choose another"):
+        write_once_bytes(path, b"second")
+    with pytest.raises(BenchmarkError, match=f"refusing to overwrite finished file {path}; delete it or pass out=DIR"):
+        refuse_overwrite(path, hint="delete it or pass out=DIR")
+    assert path.read_bytes() == b"first"

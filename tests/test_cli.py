@@ -131,3 +131,11 @@ def test_experiment_keeps_the_users_other_overrides():
     given = ["experiment=paper_table1", "model=time2col", "model.views=all", "model.options.dim=64",
              "split=unseen_scenes", "data=synth_tiny", "protocol.max_epochs=2"]
     assert carried_overrides(given) == ["model.options.dim=64", "data=synth_tiny", "protocol.max_epochs=2"]
+
+
+def test_run_that_yields_no_folder_is_one_line_error(capsys, monkeypatch):
+    import benchmark.train.experiments as experiments
+
+    monkeypatch.setattr(experiments, "run_command", lambda cfg: iter(()))
+    _fails(capsys, ["run", "experiment=paper_table1"], "experiment 'paper_table1' ran nothing: it lists",
+           "splits ['unseen_motions', 'unseen_scenes']; it needs at least one of each")

@@ -18,7 +18,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
-from benchmark.atomic import read_json  # noqa: E402
+from benchmark.atomic import atomic_write_bytes, read_json  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo
@@ -26,6 +26,11 @@ if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which sho
 
 RESULT_FILE = "avoidance.json"
 FIGURE_DIR = "avoidance"
+#: Where `avoid` leaves its result by default, relative to the runs folder.
+RUN_LAYOUT = f"<data>/<protocol>/<run>/<split>/{RESULT_FILE}"
+#: Leaderboard folder (under ``<data>/<protocol>/``) of the published avoidance results, and their table.
+BOARD_DIR = "avoidance"
+BOARD_TABLE = "avoidance.md"
 SCHEMA_VERSION = 1
 #: The paper's avoided shares (Sec. 5.4), by the benchmark split they correspond to.
 PAPER_AVOIDED: dict[str, float] = {"unseen_motions": 0.35, "unseen_scenes": 0.29}
@@ -136,3 +141,22 @@ def avoidance_table(results: Sequence[Path]) -> str:
 def rate_text(rate: Rate) -> str:
     """One summary number for the console, e.g. ``25.0 [0.0, 75.0] (1/4)``."""
     return _percent(rate.as_dict(), ci=True)
+
+
+def publish_avoidance(runs_root: Path, leaderboards_root: Path) -> list[Path]:
+    """Copy each run's ``avoidance.json`` to ``<data>/<protocol>/avoidance/<run>__<split>.json`` in the
+    leaderboards, then write one ``avoidance.md`` per leaderboard folder from the copies alone, so the
+    tables rebuild from committed files (a fresh clone has no ``runs_root``). Returns the tables written."""
+    for found in sorted(runs_root.rglob(RESULT_FILE)) if runs_root.is_dir() else []:
+        parts = found.relative_to(runs_root).parts
+        if len(parts) != 5:
+            raise BenchmarkError(f"{found}: an avoidance result under {runs_root} must lie at {RUN_LAYOUT} "
+                                 "(where avoid puts it without out=); move or delete it")
+        data, protocol, run, split, _ = parts
+        atomic_write_bytes(leaderboards_root / data / protocol / BOARD_DIR / f"{run}__{split}.json", found.read_bytes())
+    written = []
+    for folder in sorted({p.parent for p in leaderboards_root.glob(f"*/*/{BOARD_DIR}/*.json")}):
+        table = folder.parent / BOARD_TABLE
+        atomic_write_bytes(table, avoidance_table(sorted(folder.glob("*.json"))).encode())
+        written.append(table)
+    return written

@@ -5,6 +5,7 @@ from committed result files without predictions or models.
 """
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -13,11 +14,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 
-from benchmark.results.schema import SPLITS, ResultRecord  # noqa: E402
+from benchmark.atomic import atomic_write_bytes  # noqa: E402
+from benchmark.results.schema import SPLIT_TITLE, SPLITS, ResultRecord  # noqa: E402
 
 #: PNG metadata without the matplotlib version, so regenerated files are byte-identical.
 _METADATA = {"Software": None}
-_SPLIT_TITLE = {"unseen_motions": "unseen motions", "unseen_scenes": "unseen motions & scenes"}
 
 
 def _label(record: ResultRecord) -> str:
@@ -39,7 +40,7 @@ def _pr_plot(records: list[ResultRecord], split: str, path: Path) -> Path | None
         suffix = f", AP {100 * ap.value:.1f}" if ap is not None else ""
         ax.step(r.curves["pr"]["recall"], r.curves["pr"]["precision"], where="post", label=_label(r) + suffix)
     ax.set(xlabel="recall", ylabel="precision", xlim=(0, 1), ylim=(0, 1.02),
-           title=f"Collision prediction (col), {_SPLIT_TITLE[split]}")
+           title=f"Collision prediction (col), {SPLIT_TITLE[split].lower()}")
     return _finish(fig, ax, path, legend_loc="lower left")
 
 
@@ -56,17 +57,20 @@ def _reliability_plot(records: list[ResultRecord], split: str, path: Path) -> Pa
         suffix = f", ECE {100 * ece.value:.1f}" if ece is not None else ""
         ax.plot([c for c, _ in points], [f for _, f in points], marker="o", markersize=3, label=_label(r) + suffix)
     ax.set(xlabel="mean predicted probability (bin)", ylabel="fraction of positive windows", xlim=(0, 1), ylim=(0, 1),
-           title=f"Reliability of col, {_SPLIT_TITLE[split]}")
+           title=f"Reliability of col, {SPLIT_TITLE[split].lower()}")
     return _finish(fig, ax, path, legend_loc="upper left")
 
 
 def _finish(fig: plt.Figure, ax: plt.Axes, path: Path, *, legend_loc: str) -> Path:
-    """Grid, legend, and a deterministic PNG (fixed metadata, so rebuilt files are byte-identical)."""
+    """Grid, legend, and a deterministic PNG (fixed metadata, so rebuilt files are byte-identical),
+    written atomically so an interrupted rebuild leaves no half-written committed plot."""
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc=legend_loc)
     fig.tight_layout()
-    fig.savefig(path, metadata=_METADATA)
+    png = io.BytesIO()
+    fig.savefig(png, format="png", metadata=_METADATA)
     plt.close(fig)
+    atomic_write_bytes(path, png.getvalue())
     return path
 
 

@@ -16,13 +16,18 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from benchmark.atomic import write_once_bytes
 from benchmark.constants import SPLIT_TEST_SUBSET, VIEWS
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.metrics import MetricValue, metric_names
 
 SCHEMA_VERSION = 1
+#: A run's result file name inside its split folder (``<run>/<split>/result.json``).
+RESULT_FILE = "result.json"
 STATUSES: tuple[str, ...] = ("complete",)
 SPLITS: tuple[str, ...] = tuple(SPLIT_TEST_SUBSET)
+#: Display names of the splits, as the paper's table headers write them.
+SPLIT_TITLE: dict[str, str] = {"unseen_motions": "Unseen Motions", "unseen_scenes": "Unseen Motions & Scenes"}
 VIEW_SETS: tuple[str, ...] = ("root", "all")
 MODALITIES: tuple[str, ...] = ("rgb", "depth")
 #: Metrics whose value is not a fraction.
@@ -253,11 +258,7 @@ def load_result(path: Path) -> ResultRecord:
 
 def write_result(record: ResultRecord, path: Path) -> Path:
     """Validate (round-trip) and write ``record`` to ``path`` atomically; a finished result is never replaced."""
-    from benchmark.atomic import atomic_write_bytes
-
-    if path.exists():
-        raise BenchmarkError(f"refusing to overwrite finished file {path}; delete it or choose another run folder")
     text = record.to_json()
     validate_result(json.loads(text), source=str(path))
-    atomic_write_bytes(path, text.encode())
+    write_once_bytes(path, text.encode())
     return path

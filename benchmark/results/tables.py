@@ -11,14 +11,15 @@ Choices (see docs/metrics.md):
   hashes and files.
 - Two results for the same (row, split) are an error unless they have the same run_id
   (the same run found twice, e.g. in its run folder and in a leaderboard) — silently
-  picking one would hide a rerun.
+  picking one would hide a rerun. Publishing runs checks this among the runs too (two seeds
+  of one row would otherwise overwrite one leaderboard file); a published run replaces the
+  leaderboard's older entry for its row.
 - The ``prior`` floor row matches the ``prior`` adapter whatever its views/modality/map.
 """
 from __future__ import annotations
 
 import csv
 import io
-import shutil
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,17 +27,16 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 
+from benchmark.atomic import atomic_write_bytes
 from benchmark.errors import BenchmarkError
 from benchmark.results import plots
-from benchmark.results.schema import SPLITS, RAW_METRICS, ResultRecord, load_result
+from benchmark.results.schema import RAW_METRICS, RESULT_FILE, SPLIT_TITLE, SPLITS, ResultRecord, load_result
 
-RESULT_FILE = "result.json"
 PAPER_REFERENCE = "paper_reference.csv"
 PRIOR_MODEL = "prior"
 MISSING = "—"
 UNDEFINED = "n/a"
 SPLIT_SHORT: dict[str, str] = {"unseen_motions": "M", "unseen_scenes": "M&S"}
-SPLIT_TITLE: dict[str, str] = {"unseen_motions": "Unseen Motions", "unseen_scenes": "Unseen Motions & Scenes"}
 METRIC_TITLE: dict[str, str] = {"col_acc": "Col", "kl": "KL"} | {
     f"{kind}@{n}": f"{title}@{n}" for kind, title in (("f1", "F1"), ("prec", "Prec"), ("rec", "Rec")) for n in (4, 6, 10)
 }
@@ -145,12 +145,37 @@ def collect_results(sources: Sequence[Path]) -> list[Path]:
 
 def publish_result(result_file: Path, leaderboard_root: Path) -> Path:
     """Copy one result to ``<root>/<dataset>/<protocol>/results/<row-key>__<split>.json``."""
-    record = load_result(result_file)
+    return _publish(load_result(result_file), leaderboard_root)
+
+
+def publish_results(result_files: Sequence[Path], leaderboard_root: Path) -> list[Path]:
+    """Publish several runs' results; two different runs for one (row, split) are an error
+    naming both, since they share one leaderboard file and the later would silently win."""
+    records = _load(result_files)
+    for group in _groups(records).values():
+        _index(group)
+    return [_publish(r, leaderboard_root) for r in records]
+
+
+def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:
+    source = Path(record.source)
     target = leaderboard_root / record.data.name / record.protocol / "results" / f"{RowKey.of(record).text}__{record.split.name}.json"
-    target.parent.mkdir(parents=True, exist_ok=True)
-    if target.resolve() != result_file.resolve():
-        shutil.copyfile(result_file, target)
+    if target.resolve() != source.resolve():
+        atomic_write_bytes(target, source.read_bytes())
     return target
+
+
+def _load(result_files: Sequence[Path]) -> list[ResultRecord]:
+    """Each file once, in path order (deterministic output)."""
+    return [load_result(Path(p)) for p in sorted({str(p) for p in result_files})]
+
+
+def _groups(records: list[ResultRecord]) -> dict[tuple[str, str], list[ResultRecord]]:
+    """Records by (dataset name, protocol): the unit that shares tables and a leaderboard folder."""
+    groups: dict[tuple[str, str], list[ResultRecord]] = defaultdict(list)
+    for r in records:
+        groups[(r.data.name, r.protocol)].append(r)
+    return groups
 
 
 def _check_comparable(records: list[ResultRecord]) -> None:
@@ -328,22 +353,17 @@ def build_tables(result_files: Sequence[Path], out_root: Path) -> list[Path]:
     """Write every table (md, tex, csv) and the plots for each (dataset, protocol); return the paths."""
     if not result_files:
         raise BenchmarkError("no result files to build tables from (see collect_results)")
-    records = [load_result(Path(p)) for p in sorted({str(p) for p in result_files})]
-    groups: dict[tuple[str, str], list[ResultRecord]] = defaultdict(list)
-    for r in records:
-        groups[(r.data.name, r.protocol)].append(r)
     written: list[Path] = []
-    for (dataset, protocol), group in sorted(groups.items()):
+    for (dataset, protocol), group in sorted(_groups(_load(result_files)).items()):
         _check_comparable(group)
         index = _index(group)
         folder = out_root / dataset / protocol
-        folder.mkdir(parents=True, exist_ok=True)
-        unique = sorted({id(r): r for r in index.values()}.values(), key=lambda r: (RowKey.of(r).text, r.split.name))
+        unique = sorted(index.values(), key=lambda r: (RowKey.of(r).text, r.split.name))
         for spec in TABLES:
             lines = _lines(spec, index)
             for suffix, text in (("md", _markdown(spec, lines, unique)), ("tex", _latex(spec, lines)), ("csv", _csv(spec, index))):
                 path = folder / f"{spec.name}.{suffix}"
-                path.write_text(text)
+                atomic_write_bytes(path, text.encode())
                 written.append(path)
         written += plots.write_plots(unique, folder)
     return written

@@ -4,9 +4,14 @@ from __future__ import annotations
 import json
 import shutil
 
+import pytest
 from result_factory import result_dict
 
+from benchmark.avoid.report import SCHEMA_VERSION as AVOIDANCE_SCHEMA
+from benchmark.avoid.report import publish_avoidance
 from benchmark.cli import main
+from benchmark.errors import BenchmarkError
+from benchmark.results.tables import publish_results
 
 
 def test_tables_publish_runs_and_rebuild_byte_for_byte(tmp_path, capsys):
@@ -24,3 +29,68 @@ def test_tables_publish_runs_and_rebuild_byte_for_byte(tmp_path, capsys):
     shutil.rmtree(runs)
     main(args)
     assert {p: p.read_bytes() for p in boards.rglob("*") if p.is_file()} == first
+
+
+def _run(runs, run, split="unseen_motions", **fields):
+    folder = runs / "synth-tiny" / "cpu" / run / split
+    folder.mkdir(parents=True)
+    (folder / "result.json").write_text(json.dumps(result_dict(split=split, **fields)))
+    return folder
+
+
+def test_two_runs_of_one_row_are_an_error_not_a_silent_overwrite(tmp_path, capsys):
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    _run(runs, "copilot_4d_stv_full-all-rgb-map-tiny-seed0", run_id="seed0-run")
+    _run(runs, "copilot_4d_stv_full-all-rgb-map-tiny-seed1", run_id="seed1-run", value=0.9)
+    with pytest.raises(SystemExit) as exc:
+        main(["tables", f"paths.runs={runs}", f"paths.leaderboards={boards}"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "two results for row copilot_4d_stv_full-all-rgb-map on unseen_motions" in err
+    assert "run seed0-run (" in err and "seed0/unseen_motions/result.json" in err
+    assert "run seed1-run (" in err and "seed1/unseen_motions/result.json" in err
+    assert not boards.exists()  # checked before anything is published
+
+
+def test_a_published_run_replaces_the_leaderboards_older_entry(tmp_path):
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    old = _run(tmp_path / "old", "copilot_4d_stv_full-all-rgb-map-tiny-seed0", run_id="old-run")
+    (published,) = publish_results([old / "result.json"], boards)
+    new = _run(runs, "copilot_4d_stv_full-all-rgb-map-tiny-seed0", run_id="new-run")
+    assert publish_results([new / "result.json"], boards) == [published]
+    assert json.loads(published.read_text())["run_id"] == "new-run"
+
+
+def _avoidance(split="unseen_scenes") -> dict:
+    rate = {"value": 0.5, "ci_low": 0.0, "ci_high": 1.0, "count": 1, "total": 2}
+    return {"schema_version": AVOIDANCE_SCHEMA, "model": {"name": "copilot_3d_st", "views": "root", "modality": "rgb"},
+            "checkpoint": "runs/x/model.pt", "split": {"name": split}, "settings": {"delta_deg": 5.0, "threshold": 0.5},
+            "counts": {"sequences": 2},
+            "policies": {p: {"avoided": rate, "false_intervention": rate} for p in ("none", "oracle", "model")}}
+
+
+def test_publish_avoidance_copies_results_and_rebuilds_the_table_from_them(tmp_path):
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    for split in ("unseen_motions", "unseen_scenes"):
+        folder = runs / "synth-tiny" / "cpu" / "copilot_3d_st-root-rgb-map-tiny-seed0" / split
+        folder.mkdir(parents=True)
+        (folder / "avoidance.json").write_text(json.dumps(_avoidance(split)))
+    (table,) = publish_avoidance(runs, boards)
+    assert table == boards / "synth-tiny" / "cpu" / "avoidance.md"
+    assert sorted(p.name for p in (boards / "synth-tiny" / "cpu" / "avoidance").iterdir()) == [
+        "copilot_3d_st-root-rgb-map-tiny-seed0__unseen_motions.json",
+        "copilot_3d_st-root-rgb-map-tiny-seed0__unseen_scenes.json"]
+    text = table.read_text()
+    assert "| copilot_3d_st (root, rgb) | unseen_motions |" in text and "| 29 |" in text
+    shutil.rmtree(runs)  # a fresh clone: the committed copies alone give the same table
+    assert publish_avoidance(runs, boards) == [table] and table.read_text() == text
+
+
+def test_publish_avoidance_names_a_result_outside_the_run_layout(tmp_path):
+    stray = tmp_path / "runs" / "elsewhere" / "avoidance.json"
+    stray.parent.mkdir(parents=True)
+    stray.write_text(json.dumps(_avoidance()))
+    with pytest.raises(BenchmarkError, match=f"{stray}: an avoidance result under .*runs must lie at "
+                                             "<data>/<protocol>/<run>/<split>/avoidance.json"):
+        publish_avoidance(tmp_path / "runs", tmp_path / "leaderboards")
+    assert publish_avoidance(tmp_path / "no-runs", tmp_path / "leaderboards") == []
