@@ -45,9 +45,15 @@ class ProfileResult:
         return 3 * self.forward_gflops * self.train_samples_per_s
 
 
-def _sync(device: torch.device) -> None:
+def sync(device: torch.device) -> None:
+    """Wait for queued CUDA work, so a wall-clock reading covers it (no-op on CPU)."""
     if device.type == "cuda":
         torch.cuda.synchronize(device)
+
+
+def parameter_count(model: nn.Module) -> int:
+    """All parameters of ``model``, trainable or frozen (what the cost tables report)."""
+    return sum(p.numel() for p in model.parameters())
 
 
 def random_batch(model: nn.Module, *, batch_size: int, image_size: int, device: torch.device) -> Tensor:
@@ -89,11 +95,11 @@ def time_forward(model: nn.Module, frames: Tensor, *, iters: int, clock: Clock =
     device = frames.device
     with torch.no_grad():
         model(frames)
-        _sync(device)
+        sync(device)
         start = clock()
         for _ in range(iters):
             model(frames)
-        _sync(device)
+        sync(device)
     return (clock() - start) / iters
 
 
@@ -114,11 +120,11 @@ def time_train(
         optim.step()
 
     step()
-    _sync(frames.device)
+    sync(frames.device)
     start = clock()
     for _ in tqdm(range(steps), desc="train steps", disable=not progress, leave=False):
         step()
-    _sync(frames.device)
+    sync(frames.device)
     return steps * frames.shape[0] / (clock() - start)
 
 
@@ -158,7 +164,7 @@ def profile_adapter(
     return ProfileResult(
         name=name, size=size, views=len(model.views), modality=model.modality, map=bool(model.predicts_map),
         image_size=image_size, batch_size=batch_size, device=device,
-        params=sum(p.numel() for p in model.parameters()), forward_gflops=flops / 1e9,
+        params=parameter_count(model), forward_gflops=flops / 1e9,
         latency_ms=latency * 1e3, train_samples_per_s=rate,
     )
 

@@ -17,8 +17,8 @@ import pandas as pd
 from sklearn.metrics import average_precision_score, f1_score, roc_auc_score
 
 from benchmark.constants import NUM_JOINTS
-from benchmark.metrics import WindowLabels, WindowPredictions, evaluate, group_any
-from benchmark.results.scoring import score
+from benchmark.metrics import RESOLUTIONS, THRESHOLD, WindowLabels, WindowPredictions, evaluate, group_any
+from benchmark.results.scoring import label_arrays, prediction_arrays, score, validate_predictions
 
 
 def synthetic(n: int, seed: int) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -46,13 +46,13 @@ def naive_bootstrap(labels: WindowLabels, preds: WindowPredictions, *, n_boot: i
     for _ in range(n_boot):
         rows = np.concatenate([members[s] for s in rng.integers(0, len(uniques), size=len(uniques))])
         y, p = labels.col[rows], preds.col_prob[rows]
-        np.mean((p >= 0.5) == y)
+        np.mean((p >= THRESHOLD) == y)
         roc_auc_score(y, p)
         average_precision_score(y, p)
         pos = y == 1
-        for n in (4, 6, 10):
+        for n in RESOLUTIONS:
             truth = group_any(labels.joint[rows][pos].astype(bool), n)
-            guess = group_any(preds.joint_prob[rows][pos] >= 0.5, n)
+            guess = group_any(preds.joint_prob[rows][pos] >= THRESHOLD, n)
             for average in ("samples", "micro", "macro"):
                 f1_score(truth, guess, average=average, zero_division=0)
 
@@ -74,16 +74,8 @@ def main() -> None:
     )
 
     small_labels, small_predictions = synthetic(args.naive_windows, seed=1)
-    lab = WindowLabels(
-        col=small_labels["col"].to_numpy(),
-        joint=np.stack(small_labels["joint"].to_numpy()),
-        sequence=small_labels["sequence_id"].to_numpy(),
-    )
-    order = pd.Index(small_predictions["sample_id"]).get_indexer(small_labels["sample_id"])
-    pred = WindowPredictions(
-        col_prob=small_predictions["col_prob"].to_numpy()[order],
-        joint_prob=np.stack(small_predictions["joint_prob"].to_numpy())[order],
-    )
+    lab = label_arrays(small_labels)
+    pred = prediction_arrays(validate_predictions(small_predictions, small_labels))
     start = time.perf_counter()
     evaluate(lab, pred, n_boot=args.naive_boot, seed=0)
     fast = time.perf_counter() - start

@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from benchmark.profiling import random_batch
+from benchmark.profiling import parameter_count, random_batch, sync
 from benchmark.registry import build_adapter
 
 MODEL = "copilot_4d_stv_full"
@@ -65,11 +65,6 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def _sync(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
-
-
 @torch.no_grad()
 def time_variant(variant: str, views: str, size: str, device: torch.device, *, warmup: int, repeats: int,
                  budget_s: float, paper_s: float) -> Timing:
@@ -80,16 +75,16 @@ def time_variant(variant: str, views: str, size: str, device: torch.device, *, w
     frames = random_batch(model, batch_size=1, image_size=image, device=device)
     for _ in range(warmup):
         model(frames)
-    _sync(device)
+    sync(device)
     seconds: list[float] = []
     started = time.perf_counter()
     while len(seconds) < repeats and (not seconds or time.perf_counter() - started < budget_s):
         begin = time.perf_counter()
         model(frames)
-        _sync(device)
+        sync(device)
         seconds.append(time.perf_counter() - begin)
     return Timing(variant=variant, views=len(model.views), size=size, image_size=image, device=device.type,
-                  params=sum(p.numel() for p in model.parameters()), seconds=seconds, paper_s=paper_s)
+                  params=parameter_count(model), seconds=seconds, paper_s=paper_s)
 
 
 def render(timings: list[Timing], *, command: str, machine: list[str]) -> str:

@@ -14,7 +14,8 @@ Conventions (also in docs/metrics.md):
 - ECE: 15 equal-width bins of ``col_prob`` (bin ``min(floor(15 p), 14)``),
   ``Σ_b n_b/N · |mean(col)_b − mean(col_prob)_b|`` (positive-class reliability, the binary
   form of the reliability diagram).
-- AUROC/AP point estimates are scikit-learn's on the raw scores. Their replicates use
+- AUROC/AP point estimates are scikit-learn's on the raw scores (AP as scikit-learn's step
+  integral of the one precision-recall curve that is also stored for plots). Their replicates use
   per-sequence score histograms: exact when the scores take at most ``RANK_BINS`` distinct
   values, otherwise over ``RANK_BINS`` quantile bins (pairs inside one bin count as ties), a
   resolution far finer than any interval width.
@@ -23,14 +24,14 @@ Conventions (also in docs/metrics.md):
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from functools import partial
+from functools import cached_property, partial
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from sklearn.metrics import average_precision_score, precision_recall_curve, roc_auc_score
+from sklearn.metrics import precision_recall_curve, roc_auc_score
 from threadpoolctl import threadpool_limits
 
 from benchmark.constants import GROUPS, NUM_JOINTS
@@ -258,12 +259,24 @@ class _SequenceSums:
 
         return get
 
+    @cached_property
+    def pr_curve(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(precision, recall) of col over all thresholds, None without a positive window.
+
+        Computed once: it gives both the AP point estimate and the stored curve. Window order
+        does not matter (scikit-learn sums exact 0/1 counts per distinct score).
+        """
+        if not self._y.any():
+            return None
+        precision, recall, _ = precision_recall_curve(self._y, self._p)
+        return precision, recall
+
     def point(self) -> dict[str, float | None]:
         view = self._view(self._matrix.sum(axis=0, keepdims=True))
         values = {name: float(fn(view)[0]) for name, fn in self._stats.items()}
         both = 0 < self._y.sum() < len(self._y)
         values["col_auroc"] = float(roc_auc_score(self._y, self._p)) if both else np.nan
-        values["col_ap"] = float(average_precision_score(self._y, self._p)) if self._y.any() else np.nan
+        values["col_ap"] = np.nan if self.pr_curve is None else _step_ap(*self.pr_curve)
         return {name: (None if np.isnan(v) else v) for name, v in values.items()}
 
     def replicates(self, weights: np.ndarray) -> dict[str, np.ndarray]:
@@ -275,7 +288,12 @@ class _SequenceSums:
         return out
 
 
-def _curves(y: np.ndarray, p: np.ndarray) -> dict[str, Any]:
+def _step_ap(precision: np.ndarray, recall: np.ndarray) -> float:
+    """``average_precision_score`` from its own curve: the step integral, -0.0 clipped as it does."""
+    return float(max(0.0, -np.sum(np.diff(recall) * precision[:-1])))
+
+
+def _curves(y: np.ndarray, p: np.ndarray, pr_curve: tuple[np.ndarray, np.ndarray] | None) -> dict[str, Any]:
     """PR curve of col (≤ PR_POINTS points) and reliability bins, stored in result.json for plots."""
     bins = calibration_bins(p)
     count = np.bincount(bins, minlength=ECE_BINS)
@@ -290,17 +308,26 @@ def _curves(y: np.ndarray, p: np.ndarray) -> dict[str, Any]:
         "fraction_positive": [float(h / k) if k else None for h, k in zip(hits, count)],
     }
     pr = None
-    if y.any():
-        precision, recall, _ = precision_recall_curve(y, p)
+    if pr_curve is not None:
+        precision, recall = pr_curve
         keep = np.unique(np.linspace(0, len(precision) - 1, PR_POINTS).round().astype(np.intp))
         pr = {"precision": precision[keep].tolist(), "recall": recall[keep].tolist()}
     return {"pr": pr, "reliability": reliability}
 
 
-def _replicate_all(sums: _SequenceSums, n_seq: int, *, n_boot: int, seed: int) -> dict[str, np.ndarray]:
+def _replicate_all(
+    sums: Sequence[_SequenceSums], n_seq: int, *, n_boot: int, seed: int
+) -> list[dict[str, np.ndarray]]:
+    """Every metric's replicates for each prediction set, all from one stream of weights (paired)."""
+    chunks: list[list[dict[str, np.ndarray]]] = [[] for _ in sums]
     with threadpool_limits(limits=1, user_api="blas"):
-        chunks = [sums.replicates(w) for w in replicate_weights(n_seq, n_boot=n_boot, seed=seed)]
-    return {name: np.concatenate([c[name] for c in chunks]) if chunks else np.zeros(0) for name in sums.names}
+        for weights in replicate_weights(n_seq, n_boot=n_boot, seed=seed):
+            for out, s in zip(chunks, sums):
+                out.append(s.replicates(weights))
+    return [
+        {name: np.concatenate([c[name] for c in parts]) if parts else np.zeros(0) for name in s.names}
+        for parts, s in zip(chunks, sums)
+    ]
 
 
 def bootstrap_replicates(
@@ -311,7 +338,7 @@ def bootstrap_replicates(
     if len(labels.col) == 0:
         raise BenchmarkError("cannot bootstrap an empty prediction set (0 windows)")
     codes, n_seq = sequence_codes(labels.sequence)
-    return _replicate_all(_SequenceSums(labels, preds, codes, n_seq), n_seq, n_boot=n_boot, seed=seed)
+    return _replicate_all([_SequenceSums(labels, preds, codes, n_seq)], n_seq, n_boot=n_boot, seed=seed)[0]
 
 
 def evaluate(labels: WindowLabels, preds: WindowPredictions, *, n_boot: int = 1000, seed: int = 0) -> Scores:
@@ -331,16 +358,16 @@ def evaluate(labels: WindowLabels, preds: WindowPredictions, *, n_boot: int = 10
     counts["sequences"] = n_seq
     sums = _SequenceSums(labels, preds, codes, n_seq)
     point = sums.point()
-    reps = _replicate_all(sums, n_seq, n_boot=n_boot, seed=seed)
+    (reps,) = _replicate_all([sums], n_seq, n_boot=n_boot, seed=seed)
     metrics: dict[str, MetricValue | None] = {}
     for name in metric_names(kl=has_kl):
         if point[name] is None:
             metrics[name] = None
             continue
-        interval = percentile_interval(reps[name]) if n_boot > 0 else None
+        interval = percentile_interval(reps[name])  # None without replicates (n_boot=0)
         low, high = interval if interval else (None, None)
         metrics[name] = MetricValue(value=point[name], ci_low=low, ci_high=high)
-    return Scores(metrics=metrics, counts=counts, curves=_curves(labels.col.astype(bool), preds.col_prob))
+    return Scores(metrics=metrics, counts=counts, curves=_curves(labels.col.astype(bool), preds.col_prob, sums.pr_curve))
 
 
 def paired_bootstrap(
@@ -348,42 +375,47 @@ def paired_bootstrap(
     preds_a: WindowPredictions,
     preds_b: WindowPredictions,
     *,
-    metric: str,
+    metrics: str | Sequence[str],
     n_boot: int = 1000,
     seed: int = 0,
-) -> dict[str, float]:
-    """Difference a − b of one metric on the same windows, with the same resampled sequences.
+) -> dict[str, dict[str, float]]:
+    """Differences a − b of ``metrics`` on the same windows, with the same resampled sequences.
 
-    ``p_value`` is two-sided from the centred bootstrap distribution:
+    One pass serves every metric: each prediction set is summed once and replicated once per
+    weight chunk. Per metric, ``p_value`` is two-sided from the centred bootstrap distribution:
     ``(1 + #{|d_b − d| ≥ |d|}) / (B + 1)`` over defined replicates.
     """
+    metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)  # one name, not its characters
     valid = metric_names(kl=preds_a.kl is not None and preds_b.kl is not None)
-    if metric not in valid:
-        raise unknown_name("metric", metric, valid)
+    for metric in metrics:
+        if metric not in valid:
+            raise unknown_name("metric", metric, valid)
     if n_boot < 1:
         raise BenchmarkError(f"paired bootstrap needs n_boot >= 1, got {n_boot}")
     preds_a.check_against(labels)
     preds_b.check_against(labels)
     if len(labels.col) == 0:
-        raise BenchmarkError(f"metric {metric!r} is undefined: there are no windows")
+        raise BenchmarkError(f"metric(s) {', '.join(map(repr, metrics))} are undefined: there are no windows")
     codes, n_seq = sequence_codes(labels.sequence)
-    sums_a, sums_b = (_SequenceSums(labels, p, codes, n_seq) for p in (preds_a, preds_b))
-    point_a, point_b = sums_a.point()[metric], sums_b.point()[metric]
-    if point_a is None or point_b is None:
-        raise BenchmarkError(f"metric {metric!r} is undefined on these windows (no positive or no negative window)")
-    diff = point_a - point_b
-    reps = (
-        _replicate_all(sums_a, n_seq, n_boot=n_boot, seed=seed)[metric]
-        - _replicate_all(sums_b, n_seq, n_boot=n_boot, seed=seed)[metric]
-    )
-    reps = reps[np.isfinite(reps)]
-    interval = percentile_interval(reps)
-    if interval is None:
-        raise BenchmarkError(f"metric {metric!r} is undefined in every bootstrap replicate")
-    extreme = int((np.abs(reps - diff) >= abs(diff) - 1e-12).sum())
-    return {
-        "diff": diff,
-        "ci_low": interval[0],
-        "ci_high": interval[1],
-        "p_value": (1 + extreme) / (len(reps) + 1),
-    }
+    sums = [_SequenceSums(labels, p, codes, n_seq) for p in (preds_a, preds_b)]
+    point_a, point_b = (s.point() for s in sums)
+    for metric in metrics:
+        if point_a[metric] is None or point_b[metric] is None:
+            raise BenchmarkError(f"metric {metric!r} is undefined on these windows (no positive or no negative window)")
+    reps_a, reps_b = _replicate_all(sums, n_seq, n_boot=n_boot, seed=seed)
+    results: dict[str, dict[str, float]] = {}
+    for metric in metrics:
+        diff = point_a[metric] - point_b[metric]
+        reps = reps_a[metric] - reps_b[metric]
+        reps = reps[np.isfinite(reps)]
+        interval = percentile_interval(reps)
+        if interval is None:
+            raise BenchmarkError(f"metric {metric!r} is undefined in every bootstrap replicate")
+        extreme = int((np.abs(reps - diff) >= abs(diff) - 1e-12).sum())
+        results[metric] = {
+            "diff": diff,
+            "ci_low": interval[0],
+            "ci_high": interval[1],
+            "p_value": (1 + extreme) / (len(reps) + 1),
+        }
+    return results

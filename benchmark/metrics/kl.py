@@ -6,7 +6,6 @@ ratio of the resampled sums.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,20 +31,6 @@ class KLTerms:
 
     def __len__(self) -> int:
         return len(self.sum)
-
-    @staticmethod
-    def concat(parts: Sequence[KLTerms]) -> KLTerms:
-        """Join the terms of consecutive chunks (in window order)."""
-        if not parts:
-            return KLTerms(sum=np.zeros(0), count=np.zeros(0, dtype=np.int64))
-        return KLTerms(
-            sum=np.concatenate([p.sum for p in parts]),
-            count=np.concatenate([p.count for p in parts]),
-        )
-
-    def take(self, order: np.ndarray) -> KLTerms:
-        """Reorder (or subset) the windows."""
-        return KLTerms(sum=self.sum[order], count=self.count[order])
 
 
 def kl_terms(target: np.ndarray, pred: np.ndarray, valid: np.ndarray) -> KLTerms:

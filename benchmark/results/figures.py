@@ -19,10 +19,9 @@ from torch import nn
 
 from benchmark.constants import FPS, INPUT_FRAMES, JOINTS
 from benchmark.errors import BenchmarkError
+from benchmark.results.scoring import MAPS_FILE, PREDICTIONS_FILE, read_predictions
 from benchmark.video.render import blend_heatmap, depth_to_rgb
 
-PREDICTIONS = "predictions.parquet"
-MAPS = "maps.npy"
 CONFIG = "config.yaml"
 MAX_VIEWS = 3
 TOP_JOINTS = 3
@@ -33,6 +32,7 @@ _PANEL_IN = 1.15  # inches per image
 class _Run:
     folder: Path
     adapter: nn.Module
+    data_name: str
     subset: str
     heatmap_sigma: float
     predictions: pd.DataFrame
@@ -45,21 +45,19 @@ def _open_run(folder: Path) -> _Run:
 
     from benchmark.train.checkpoint import load_model
 
-    missing = [name for name in (CONFIG, PREDICTIONS) if not (folder / name).is_file()]
+    missing = [name for name in (CONFIG, PREDICTIONS_FILE) if not (folder / name).is_file()]
     if missing:
         raise BenchmarkError(f"{folder} is not an evaluated run folder: missing {', '.join(missing)} "
                              "(give the <split>/ folder that `copilot-bench run` wrote)")
     cfg = OmegaConf.load(folder / CONFIG)
     adapter, _ = load_model(folder)
-    predictions = pd.read_parquet(folder / PREDICTIONS)
-    maps = None
+    predictions, maps = read_predictions(folder, with_maps=adapter.predicts_map)
     if adapter.predicts_map:
-        if not (folder / MAPS).is_file():
-            raise BenchmarkError(f"run {folder} predicts maps but has no {MAPS}")
-        maps = np.load(folder / MAPS, mmap_mode="r")
+        if maps is None:
+            raise BenchmarkError(f"run {folder} predicts maps but has no {MAPS_FILE}")
         if len(maps) != len(predictions):
-            raise BenchmarkError(f"{folder / MAPS} has {len(maps)} rows but {PREDICTIONS} has {len(predictions)}")
-    return _Run(folder=folder, adapter=adapter, subset=str(cfg.split.subset),
+            raise BenchmarkError(f"{folder / MAPS_FILE} has {len(maps)} rows but {PREDICTIONS_FILE} has {len(predictions)}")
+    return _Run(folder=folder, adapter=adapter, data_name=str(cfg.data.name), subset=str(cfg.split.subset),
                 heatmap_sigma=float(cfg.protocol.heatmap_sigma), predictions=predictions, maps=maps)
 
 
@@ -130,22 +128,31 @@ def make_figures(run_folder: Path, out: Path, *, dataset: Any, split: Any, sampl
     ``attention_run``: a second evaluated run (same views and modality, e.g. its ``map=false``
     ablation) whose attention rollout is drawn as an extra row, as in the paper's Fig. 5a.
     """
-    from benchmark.data.loader import WindowDataset
-    from benchmark.results.rollout import rollout_maps
+    _check_samples(samples)
+    return _draw(_open_run(Path(run_folder)), out, dataset=dataset, split=split, samples=samples,
+                 attention_run=attention_run)
 
+
+def _check_samples(samples: Any) -> None:
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise BenchmarkError(f"samples must be a whole number >= 1, got {samples!r}")
-    run = _open_run(Path(run_folder))
-    attention = run.adapter if run.maps is None else None
+
+
+def _draw(run: _Run, out: Path, *, dataset: Any, split: Any, samples: int, attention_run: Path | None) -> list[Path]:
+    """:func:`make_figures` on an opened run (the CLI opens it first to learn its dataset)."""
+    from benchmark.data.loader import WindowDataset
+    from benchmark.results.rollout import attention_modules, rollout_maps
+
+    attention: nn.Module | None = run.adapter if run.maps is None else None
     if attention_run is not None:
         other = _open_run(Path(attention_run))
         if (tuple(other.adapter.views), other.adapter.modality) != (tuple(run.adapter.views), run.adapter.modality):
             raise BenchmarkError(f"attention run {attention_run} reads {', '.join(other.adapter.views)} "
-                                 f"({other.adapter.modality}) but run {run_folder} reads "
+                                 f"({other.adapter.modality}) but run {run.folder} reads "
                                  f"{', '.join(run.adapter.views)} ({run.adapter.modality}); compare like with like")
         attention = other.adapter
-    if run.maps is None and not _attention_modules(attention):
-        raise BenchmarkError(f"run {run_folder} has no predicted maps (map=false) and its adapter "
+    if attention is not None and run.maps is None and not attention_modules(attention):
+        raise BenchmarkError(f"run {run.folder} has no predicted maps (map=false) and its adapter "
                              f"{type(run.adapter).__name__} has no attention to roll out; nothing to draw")
     data = WindowDataset(dataset, split, run.subset, views=list(run.adapter.views), modality=run.adapter.modality,
                          heatmap_sigma=run.heatmap_sigma)
@@ -155,7 +162,7 @@ def make_figures(run_folder: Path, out: Path, *, dataset: Any, split: Any, sampl
     for item in choose_samples(labels, samples):
         sample_id = str(labels.at[item, "sample_id"])
         if sample_id not in row_of:
-            raise BenchmarkError(f"window {sample_id} of subset {run.subset} is missing from {run.folder / PREDICTIONS}")
+            raise BenchmarkError(f"window {sample_id} of subset {run.subset} is missing from {run.folder / PREDICTIONS_FILE}")
         row = row_of[sample_id]
         frames = data.frames(item)
         gt, valid = data.heatmaps(item)
@@ -177,25 +184,17 @@ def make_figures(run_folder: Path, out: Path, *, dataset: Any, split: Any, sampl
     return paths
 
 
-def _attention_modules(adapter: nn.Module | None) -> list[nn.Module]:
-    from baselines.common import Attention
-
-    return [] if adapter is None else [m for m in adapter.modules() if isinstance(m, Attention)]
-
-
 def resolve_run_folder(path: Path, split_name: str) -> Path:
     """A ``<split>/`` evaluation folder, or a training folder plus the split name."""
-    if (path / PREDICTIONS).is_file():
+    if (path / PREDICTIONS_FILE).is_file():
         return path
-    if (path / split_name / PREDICTIONS).is_file():
+    if (path / split_name / PREDICTIONS_FILE).is_file():
         return path / split_name
-    raise BenchmarkError(f"no evaluated run at {path}: expected {PREDICTIONS} in it or in {path / split_name}")
+    raise BenchmarkError(f"no evaluated run at {path}: expected {PREDICTIONS_FILE} in it or in {path / split_name}")
 
 
 def figures_command(cfg: Any) -> None:
     """CLI entry: ``checkpoint=`` (run), optional ``other=`` (attention run), ``out=``, ``+samples=``."""
-    from omegaconf import OmegaConf
-
     from benchmark.data.format import open_dataset
     from benchmark.data.paths import resolve_data_root
     from benchmark.data.splits import split_for_dataset
@@ -204,9 +203,11 @@ def figures_command(cfg: Any) -> None:
         raise BenchmarkError("figures needs checkpoint=<run folder> (the <split>/ folder, or the training folder)")
     folder = resolve_run_folder(Path(cfg.checkpoint), str(cfg.split.name))
     other = resolve_run_folder(Path(cfg.other), str(cfg.split.name)) if cfg.get("other") else None
-    data_name = str(OmegaConf.load(folder / CONFIG).data.name)
-    dataset = open_dataset(resolve_data_root(cfg.paths.data) / data_name)
+    samples = cfg.get("samples", 4)
+    _check_samples(samples)
+    run = _open_run(folder)  # its config names the dataset; read once here
+    dataset = open_dataset(resolve_data_root(cfg.paths.data) / run.data_name)
     out = Path(cfg.out) if cfg.out else Path("figures") / folder.parent.name / folder.name
-    for path in make_figures(folder, out, dataset=dataset, split=split_for_dataset(dataset),
-                             samples=cfg.get("samples", 4), attention_run=other):
+    for path in _draw(run, out, dataset=dataset, split=split_for_dataset(dataset), samples=samples,
+                      attention_run=other):
         print(path)

@@ -3,12 +3,20 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+import pandas as pd
 from omegaconf import DictConfig
 
 from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError
+
+if TYPE_CHECKING:  # the metrics stack (scikit-learn, scipy) loads only when a command scores
+    from benchmark.metrics import MetricValue
+
+#: What ``compare`` tests, in print order.
+COMPARE_METRICS: tuple[str, ...] = ("col_acc", "f1@4", "f1@6", "f1@10", "col_auroc")
 
 
 def _labels_and_loader(cfg: DictConfig, *, views: list[str] | None = None):
@@ -43,15 +51,24 @@ def _kl_from_maps(data, maps: np.ndarray, order: np.ndarray, chunk: int = 64):
     return KLTerms(sum=total, count=count)
 
 
-def _load(cfg: DictConfig, path: str | Path):
-    from benchmark.results.scoring import read_predictions, validate_predictions
+def _read(path: str | Path, *, with_maps: bool = True) -> tuple[Path, Path, pd.DataFrame, np.ndarray | None]:
+    """(given path, its folder, predictions, memory-mapped maps); an unreadable file is a BenchmarkError."""
+    from benchmark.results.scoring import read_predictions
 
     predictions_path = Path(path)
     folder = predictions_path if predictions_path.is_dir() else predictions_path.parent
     try:
-        predictions, maps = read_predictions(folder)
+        predictions, maps = read_predictions(folder, with_maps=with_maps)
     except (ValueError, OSError) as exc:  # unreadable parquet or a truncated maps.npy
         raise BenchmarkError(f"cannot read predictions in {folder}: {exc}") from None
+    return predictions_path, folder, predictions, maps
+
+
+def _load(cfg: DictConfig, path: str | Path):
+    """Read and validate one predictions file (and its maps) against the split's labels."""
+    from benchmark.results.scoring import validate_predictions
+
+    predictions_path, folder, predictions, maps = _read(path)
     views = _views_of_maps(maps, folder)
     labels, data = _labels_and_loader(cfg, views=views)
     map_shape = None if maps is None else (len(labels), len(views), *maps.shape[2:])
@@ -84,36 +101,48 @@ def _views_of_maps(maps: np.ndarray | None, folder: Path) -> list[str] | None:
     return [ROOT_VIEW] if maps.shape[1] == 1 else list(VIEWS)
 
 
+def format_metric(value: MetricValue | None) -> str:
+    """``0.1234 [0.1000, 0.1500]``; the interval only when one was drawn (none for ``bootstrap.replicates=0``)."""
+    if value is None:
+        return "absent"
+    if value.ci_low is None or value.ci_high is None:
+        return f"{value.value:.4f}"
+    return f"{value.value:.4f} [{value.ci_low:.4f}, {value.ci_high:.4f}]"
+
+
 def score_command(cfg: DictConfig) -> str:
-    from benchmark.results.scoring import score
+    from benchmark.metrics import evaluate
+    from benchmark.results.scoring import label_arrays, prediction_arrays
 
     if not cfg.predictions:
         raise BenchmarkError("score needs a predictions file: score PREDICTIONS split=... [data=...]")
     path, predictions, maps, labels, data = _load(cfg, cfg.predictions)
     kl = None if maps is None else _kl_from_maps(data, maps, predictions.index.to_numpy())
-    scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
+    # _load validated and ordered the predictions: score the arrays without aligning again.
+    scores = evaluate(label_arrays(labels), prediction_arrays(predictions, kl=kl),
+                      n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
     payload = {"predictions": str(path), "split": cfg.split.name, "data": cfg.data.name, "counts": scores.counts,
-               "metrics": {k: (None if v is None else vars(v)) for k, v in scores.metrics.items()}}
+               "metrics": {k: (None if v is None else v.to_dict()) for k, v in scores.metrics.items()}}
     if cfg.out:
         from benchmark.atomic import write_once_json
 
         write_once_json(Path(cfg.out), payload)
-    lines = [f"{k:<16} " + ("absent" if v is None else f"{v.value:.4f} [{v.ci_low:.4f}, {v.ci_high:.4f}]")
-             for k, v in scores.metrics.items()]
+    lines = [f"{k:<16} {format_metric(v)}" for k, v in scores.metrics.items()]
     return "\n".join([f"scored {path} on {cfg.data.name}/{cfg.split.name}: {scores.counts}", *lines])
 
 
 def compare_command(cfg: DictConfig) -> str:
+    """Paired bootstrap of two prediction files: labels loaded once, maps never read, one bootstrap pass."""
     from benchmark.results.scoring import paired_bootstrap
 
     if not cfg.predictions or not cfg.other:
         raise BenchmarkError("compare needs two prediction files: compare A other=B split=...")
-    _, a, _, labels, _ = _load(cfg, cfg.predictions)
-    _, b, _, _, _ = _load(cfg, cfg.other)
+    (_, _, a, _), (_, _, b, _) = (_read(p, with_maps=False) for p in (cfg.predictions, cfg.other))
+    labels, _ = _labels_and_loader(cfg)
+    results = paired_bootstrap(labels, a, b, metrics=COMPARE_METRICS, n_boot=int(cfg.bootstrap.replicates),
+                               seed=int(cfg.bootstrap.seed))
     lines = [f"paired bootstrap, {cfg.predictions} minus {cfg.other} ({len(labels)} windows):"]
-    for metric in ("col_acc", "f1@4", "f1@6", "f1@10", "col_auroc"):
-        r = paired_bootstrap(labels, a, b, metric=metric, n_boot=int(cfg.bootstrap.replicates),
-                             seed=int(cfg.bootstrap.seed))
+    for metric, r in results.items():
         lines.append(f"  {metric:<10} diff {r['diff']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]  p={r['p_value']:.4f}")
     return "\n".join(lines)
 
@@ -127,6 +156,7 @@ def validate_command(cfg: DictConfig) -> str:
 
     from benchmark.data.paths import load_tier_config
     from benchmark.data.splits import load_split
+    from benchmark.profiling import parameter_count
     from benchmark.train.module import check_optim_names
     from benchmark.train.runner import build_adapter_for, run_paths
 
@@ -138,7 +168,7 @@ def validate_command(cfg: DictConfig) -> str:
         split_info = "native dataset"
     adapter = build_adapter_for(cfg)
     check_optim_names(cfg.protocol.optimizer, cfg.protocol.scheduler)
-    params = sum(p.numel() for p in adapter.parameters())
+    params = parameter_count(adapter)
     paths = run_paths(cfg)
     return (f"ok: model {cfg.model.get('name')} ({params:,} parameters, views {list(adapter.views)}, "
             f"{adapter.modality}, map={adapter.predicts_map}); data {cfg.data.name}, {split_info}; "

@@ -41,9 +41,14 @@ def attention_weights(module: Attention, x: Tensor, pattern: str) -> Tensor:
     return ((q @ k.transpose(-2, -1)) * q.shape[-1] ** -0.5).softmax(dim=-1)
 
 
+def attention_modules(adapter: nn.Module) -> list[Attention]:
+    """The adapter's ``baselines.common.Attention`` blocks, the ones rollout can hook (empty: a CNN)."""
+    return [m for m in adapter.modules() if isinstance(m, Attention)]
+
+
 def capture_attention(adapter: nn.Module, frames: Tensor) -> list[StageAttention]:
     """Run ``adapter`` on ``frames`` and return every attention stage's weights, in execution order."""
-    modules = [m for m in adapter.modules() if isinstance(m, Attention)]
+    modules = attention_modules(adapter)
     if not modules:
         raise BenchmarkError(
             f"adapter {type(adapter).__name__!r} has no attention blocks (baselines.common.Attention) to roll out"

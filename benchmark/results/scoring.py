@@ -220,18 +220,18 @@ def paired_bootstrap(
     predictions_a: pd.DataFrame,
     predictions_b: pd.DataFrame,
     *,
-    metric: str,
+    metrics: str | Sequence[str],
     kl_a: KLTerms | None = None,
     kl_b: KLTerms | None = None,
     n_boot: int = 1000,
     seed: int = 0,
-) -> dict[str, float]:
-    """:func:`benchmark.metrics.paired_bootstrap` on prediction tables (each validated and aligned)."""
+) -> dict[str, dict[str, float]]:
+    """:func:`benchmark.metrics.paired_bootstrap` on prediction tables (each validated and aligned once)."""
     arrays = []
     for frame, kl in ((predictions_a, kl_a), (predictions_b, kl_b)):
         _, col_prob, joint_prob = _aligned(frame, labels, None, None)
         arrays.append(WindowPredictions(col_prob=col_prob, joint_prob=joint_prob, kl=kl))
-    return metrics_paired_bootstrap(label_arrays(labels), *arrays, metric=metric, n_boot=n_boot, seed=seed)
+    return metrics_paired_bootstrap(label_arrays(labels), *arrays, metrics=metrics, n_boot=n_boot, seed=seed)
 
 
 def write_predictions(folder: Path, predictions: pd.DataFrame, maps: np.ndarray | None = None) -> Path:
@@ -254,11 +254,14 @@ def write_predictions(folder: Path, predictions: pd.DataFrame, maps: np.ndarray 
     return path
 
 
-def read_predictions(folder: Path) -> tuple[pd.DataFrame, np.ndarray | None]:
-    """Read ``predictions.parquet`` and, when present, memory-map ``maps.npy`` from ``folder``."""
+def read_predictions(folder: Path, *, with_maps: bool = True) -> tuple[pd.DataFrame, np.ndarray | None]:
+    """Read ``predictions.parquet`` and, when present and wanted, memory-map ``maps.npy`` from ``folder``.
+
+    ``with_maps=False`` leaves ``maps.npy`` untouched, for callers that only use the probabilities.
+    """
     path = folder / PREDICTIONS_FILE
     if not path.is_file():
         raise BenchmarkError(f"no {PREDICTIONS_FILE} in {folder}")
     frame = pd.read_parquet(path)
     maps_path = folder / MAPS_FILE
-    return frame, (np.load(maps_path, mmap_mode="r") if maps_path.is_file() else None)
+    return frame, (np.load(maps_path, mmap_mode="r") if with_maps and maps_path.is_file() else None)

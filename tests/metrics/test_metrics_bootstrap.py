@@ -92,10 +92,10 @@ def test_undefined_replicates_are_dropped() -> None:
 
 def test_paired_bootstrap() -> None:
     labels, preds = random_case(400, seed=6)
-    same = paired_bootstrap(labels, preds, preds, metric="f1@10", n_boot=100, seed=0)
+    same = paired_bootstrap(labels, preds, preds, metrics=["f1@10"], n_boot=100, seed=0)["f1@10"]
     assert same == {"diff": 0.0, "ci_low": 0.0, "ci_high": 0.0, "p_value": 1.0}
     worse = WindowPredictions(col_prob=1 - preds.col_prob, joint_prob=preds.joint_prob)
-    result = paired_bootstrap(labels, preds, worse, metric="col_auroc", n_boot=200, seed=0)
+    result = paired_bootstrap(labels, preds, worse, metrics=["col_auroc"], n_boot=200, seed=0)["col_auroc"]
     assert result["diff"] > 0.2
     assert result["ci_low"] <= result["diff"] <= result["ci_high"] and result["ci_low"] > 0
     assert result["p_value"] == pytest.approx(1 / 201)
@@ -104,16 +104,16 @@ def test_paired_bootstrap() -> None:
 def test_paired_bootstrap_errors() -> None:
     labels, preds = tiny()
     with pytest.raises(BenchmarkError, match="unknown metric 'f1@11'.*Did you mean 'f1@10'"):
-        paired_bootstrap(labels, preds, preds, metric="f1@11")
+        paired_bootstrap(labels, preds, preds, metrics=["f1@4", "f1@11"])
     with pytest.raises(BenchmarkError, match="n_boot >= 1, got 0"):
-        paired_bootstrap(labels, preds, preds, metric="f1@4", n_boot=0)
+        paired_bootstrap(labels, preds, preds, metrics=["f1@4"], n_boot=0)
     neg = WindowLabels(col=np.zeros(4, dtype=int), joint=labels.joint * 0, sequence=labels.sequence)
     with pytest.raises(BenchmarkError, match="'f1@4' is undefined on these windows"):
-        paired_bootstrap(neg, preds, preds, metric="f1@4", n_boot=10)
+        paired_bootstrap(neg, preds, preds, metrics=["col_acc", "f1@4"], n_boot=10)
     empty = WindowLabels(col=np.zeros(0), joint=np.zeros((0, 10)), sequence=np.array([], dtype=str))
     nothing = WindowPredictions(col_prob=np.zeros(0), joint_prob=np.zeros((0, 10)))
     with pytest.raises(BenchmarkError, match="no windows"):
-        paired_bootstrap(empty, nothing, nothing, metric="col_acc", n_boot=10)
+        paired_bootstrap(empty, nothing, nothing, metrics=["col_acc"], n_boot=10)
     with pytest.raises(BenchmarkError, match="empty prediction set"):
         bootstrap_replicates(empty, nothing)
 
@@ -125,4 +125,16 @@ def test_paired_bootstrap_undefined_in_every_replicate() -> None:
     preds = WindowPredictions(col_prob=np.array([0.8, 0.3]), joint_prob=np.zeros((2, 10)))
     assert next(replicate_weights(2, n_boot=1, seed=0)).tolist() == [[0.0, 2.0]]
     with pytest.raises(BenchmarkError, match="undefined in every bootstrap replicate"):
-        paired_bootstrap(labels, preds, preds, metric="col_auroc", n_boot=1, seed=0)
+        paired_bootstrap(labels, preds, preds, metrics=["col_auroc"], n_boot=1, seed=0)
+
+
+def test_paired_bootstrap_of_several_metrics_equals_one_at_a_time() -> None:
+    """One pass over one weight stream gives exactly what a call per metric gives."""
+    labels, preds = random_case(300, seed=8)
+    other = WindowPredictions(col_prob=np.clip(preds.col_prob + 0.1, 0, 1), joint_prob=preds.joint_prob[::-1].copy())
+    names = ["col_acc", "f1@4", "f1@6", "f1@10", "col_auroc"]
+    together = paired_bootstrap(labels, preds, other, metrics=names, n_boot=70, seed=3)
+    assert list(together) == names
+    for name in names:
+        assert together[name] == paired_bootstrap(labels, preds, other, metrics=[name], n_boot=70, seed=3)[name]
+    assert paired_bootstrap(labels, preds, other, metrics="col_acc", n_boot=70, seed=3) == {"col_acc": together["col_acc"]}

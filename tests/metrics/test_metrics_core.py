@@ -143,9 +143,8 @@ def test_kl_absent_without_valid_maps_and_shape_errors() -> None:
     with pytest.raises(BenchmarkError, match="KLTerms need"):
         KLTerms(sum=np.zeros(2), count=np.zeros(3))
     with pytest.raises(BenchmarkError, match="KL terms cover 1 windows"):
-        evaluate(labels, WindowPredictions(col_prob=preds.col_prob, joint_prob=preds.joint_prob, kl=empty.take(np.array([0]))))
-    joined = KLTerms.concat([empty.take(np.array([0])), empty.take(np.array([1, 2]))])
-    assert len(joined) == 3 and len(KLTerms.concat([])) == 0
+        evaluate(labels, WindowPredictions(col_prob=preds.col_prob, joint_prob=preds.joint_prob,
+                                           kl=KLTerms(sum=empty.sum[:1], count=empty.count[:1])))
 
 
 def test_all_negative_split_leaves_positive_metrics_absent() -> None:
@@ -203,3 +202,13 @@ def test_point_estimates_match_sklearn() -> None:
     assert m["col_ap"].value == pytest.approx(average_precision_score(labels.col, preds.col_prob))
     assert m["col_brier"].value == pytest.approx(brier_score_loss(labels.col, preds.col_prob))
     assert m["col_acc"].value == pytest.approx(np.mean((preds.col_prob >= 0.5) == labels.col))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_ap_from_the_stored_curve_is_sklearns_bit_for_bit(seed: int) -> None:
+    """AP comes from the one PR curve evaluate also stores; it must equal sklearn's exactly (ties too)."""
+    labels, preds = random_case(50 + 150 * seed, seed=seed, distinct=seed % 2 == 1)
+    assert evaluate(labels, preds, n_boot=0).metrics["col_ap"].value == average_precision_score(labels.col, preds.col_prob)
+    every = WindowLabels(col=np.ones(5, dtype=int), joint=np.zeros((5, 10), dtype=int), sequence=np.array(list("aabbc")))
+    flat = WindowPredictions(col_prob=np.full(5, 0.3), joint_prob=np.zeros((5, 10)))
+    assert evaluate(every, flat, n_boot=0).metrics["col_ap"].value == average_precision_score(every.col, flat.col_prob)

@@ -217,3 +217,24 @@ def test_run_folder_resolution_and_command_errors(fake, tmp_path):
         resolve_run_folder(folder.parent, "unseen_motions")
     with pytest.raises(BenchmarkError, match="figures needs checkpoint="):
         figures_command(OmegaConf.create({"checkpoint": None, "split": {"name": "unseen_scenes"}}))
+
+
+def test_figures_command_draws_from_the_run_config(fake, tmp_path, capsys):
+    """The CLI learns the dataset from the run's config.yaml and draws the run's panels."""
+    import shutil
+
+    from benchmark.data.splits import split_file_name
+
+    dataset, split = fake
+    own_split = Path(dataset.path) / split_file_name(dataset.name)  # where split_for_dataset looks
+    if not own_split.exists():
+        shutil.copy(split.path, own_split)
+    folder = _run_folder(tmp_path, fake, views="root")
+    figures_command(OmegaConf.create({"checkpoint": str(folder.parent), "other": None, "out": str(tmp_path / "fig"),
+                                      "samples": 1, "split": {"name": "unseen_scenes"},
+                                      "paths": {"data": str(Path(dataset.path).parent)}}))
+    (printed,) = capsys.readouterr().out.split()
+    assert Path(printed).parent == tmp_path / "fig" and Path(printed).is_file()
+    with pytest.raises(BenchmarkError, match="samples must be a whole number >= 1, got 0"):
+        figures_command(OmegaConf.create({"checkpoint": str(folder), "samples": 0, "split": {"name": "unseen_scenes"},
+                                          "paths": {"data": str(Path(dataset.path).parent)}}))

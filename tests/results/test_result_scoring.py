@@ -164,12 +164,12 @@ def test_full_map_shape_is_accepted_and_bad_map_shape_is_an_error() -> None:
 def test_paired_bootstrap_on_frames() -> None:
     """Predictions a: decisions 1,0,0,1 (Col 2/4); b: every col_prob 1 -> decisions 1,1,1,1 (Col 2/4)."""
     other = predictions().assign(col_prob=1.0)
-    result = paired_bootstrap(labels(), predictions(), other, metric="col_acc", n_boot=50, seed=0)
+    result = paired_bootstrap(labels(), predictions(), other, metrics=["col_acc"], n_boot=50, seed=0)["col_acc"]
     assert result["diff"] == 0.0
-    same = paired_bootstrap(labels(), predictions(), predictions().iloc[::-1], metric="f1@4", n_boot=20)
+    same = paired_bootstrap(labels(), predictions(), predictions().iloc[::-1], metrics=["f1@4"], n_boot=20)["f1@4"]
     assert same["diff"] == 0.0 and same["p_value"] == 1.0
     with pytest.raises(BenchmarkError, match="predictions miss 1 of 4"):
-        paired_bootstrap(labels(), predictions(), other.iloc[:3], metric="col_acc")
+        paired_bootstrap(labels(), predictions(), other.iloc[:3], metrics=["col_acc"])
 
 
 def test_scalar_joint_prob_cell_is_a_length_error() -> None:
