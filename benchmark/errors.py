@@ -4,14 +4,26 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
+#: How many valid choices an error lists when they are data ids (thousands of sequences or
+#: samples) rather than a registry: enough to show their pattern, short enough to read.
+ID_LIST_LIMIT = 20
+
 
 class BenchmarkError(Exception):
     """A problem with the user's input or files; the CLI prints ``error: <message>``."""
 
 
-def unknown_name(kind: str, name: object, choices: Iterable[str]) -> BenchmarkError:
-    """Build the error for a name that is not registered: "did you mean" plus the full list."""
+def unknown_name(kind: str, name: object, choices: Iterable[str], *, limit: int | None = None) -> BenchmarkError:
+    """Build the error for a name that is not registered: "did you mean" plus the valid choices.
+
+    With ``limit``, a list longer than that is cut to its first ``limit`` entries and says how
+    many there are, with up to three close matches instead of one, since the rest is not shown.
+    """
     valid = sorted(choices)
-    close = difflib.get_close_matches(str(name), valid, n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    return BenchmarkError(f"unknown {kind} {name!r}.{hint} Valid: {', '.join(valid) or '(none)'}")
+    cut = limit is not None and len(valid) > limit
+    close = difflib.get_close_matches(str(name), valid, n=3 if cut else 1)
+    shown = ", ".join(repr(c) for c in close)
+    hint = f" Did you mean {'one of ' if len(close) > 1 else ''}{shown}?" if close else ""
+    listed = (f" ({len(valid)}): {', '.join(valid[:limit])} and {len(valid) - limit} more" if cut
+              else f": {', '.join(valid) or '(none)'}")
+    return BenchmarkError(f"unknown {kind} {name!r}.{hint} Valid{listed}")

@@ -4,24 +4,21 @@ Both run in this process on the same scene after a warm-up (the first renders co
 shaders); the bare loop is the faster of two runs and leaves out building the scene and
 creating its GL context, which ``simulate_scene`` pays. Images are RGB-D frames (one RGB plus one depth render each).
 
-    .venv/bin/python scripts/bench_sim.py --tier tiny --scene 0
+    .venv/bin/python scripts/bench_sim.py --tier synth_tiny --scene 0
 """
 from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import numpy as np
-import yaml
 from tqdm import tqdm
 
+from benchmark.data.paths import load_tier_config
 from benchmark.sim.config import SynthConfig
 from benchmark.sim.rollout import SceneSim, mujoco
 from benchmark.sim.scenes import random_plan
 from benchmark.sim.simulate import scene_id, simulate_scene
-
-CONF = Path(__file__).resolve().parents[1] / "benchmark" / "conf" / "data"
 
 
 def bare_loop(config: SynthConfig, index: int, cam_pos: np.ndarray, cam_xmat: np.ndarray) -> float:
@@ -53,11 +50,11 @@ def bare_loop(config: SynthConfig, index: int, cam_pos: np.ndarray, cam_xmat: np
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tier", default="tiny", choices=["tiny", "small", "full"])
+    parser.add_argument("--tier", default="synth_tiny")
     parser.add_argument("--scene", type=int, default=0)
     parser.add_argument("--sequences", type=int, default=None, help="override sequences_per_scene")
     args = parser.parse_args()
-    doc = yaml.safe_load((CONF / f"synth_{args.tier}.yaml").read_text())["generator"]
+    doc = load_tier_config(args.tier)["generator"]
     if args.sequences is not None:
         doc["sequences_per_scene"] = args.sequences
     config = SynthConfig.from_dict(doc)

@@ -16,7 +16,6 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmark.constants import JOINTS, NUM_JOINTS
-from benchmark.sim.gl import select_gl_backend
 from benchmark.data.paths import load_tier_config
 from benchmark.sim.config import SynthConfig
 from benchmark.sim.label import windows
@@ -44,7 +43,6 @@ def main() -> None:
     args = p.parse_args()
     config = SynthConfig.from_dict(load_tier_config(args.tier)["generator"])
     n = config.num_scenes if args.scenes is None else min(args.scenes, config.num_scenes)
-    select_gl_backend()
     t0 = time.perf_counter()
     with Pool(args.workers) as pool:
         parts = list(tqdm(pool.imap_unordered(scene_counts, [(config, i) for i in range(n)]), total=n,

@@ -11,7 +11,8 @@ import hashlib
 import json
 import os
 import shutil
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +22,8 @@ import pandas as pd
 
 from benchmark.atomic import atomic_write_json, read_json
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
-from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.data.stats import whole_statistics
+from benchmark.errors import ID_LIST_LIMIT, BenchmarkError, unknown_name
 from benchmark.sim.record import FurnitureItem, SceneResult, ScenePlan
 
 FORMAT_VERSION = 1
@@ -191,10 +193,9 @@ def _windows_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     return df
 
 
-def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dict[str, Any], seed: int,
-             statistics_fn: Any) -> Path:
+def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dict[str, Any], seed: int) -> Path:
     """Concatenate finished scene folders into the final dataset files, ``dataset.json`` last."""
-    metas = [json.loads((d / SCENE_META).read_text()) for d in scene_dirs]
+    metas = [read_json(d / SCENE_META, what="scene file") for d in scene_dirs]
     rows, sequences, plans, offset = [], [], [], 0
     for meta in metas:
         for r in meta["windows"]:
@@ -246,6 +247,7 @@ def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dic
     labels = labels_sha256(windows)
     frames = frames_sha256(arrays, windows)
     shapes = {k: list(v.shape) for k, v in arrays.items()}
+    statistics = whole_statistics(windows, arrays["map_pixels"])
     del arrays
     for tmp, final in tmp_names:
         os.replace(tmp, final)
@@ -255,10 +257,8 @@ def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dic
                    "map_pixels": int(offset)},
         "views": list(VIEWS), "depth_unit": "millimetres (uint16)", "shapes": shapes,
         "sha256": {"labels": labels, "frames": frames, "dataset": combined_sha256(labels, frames)},
-        "timings": _sum_timings(m["timings"] for m in metas),
+        "timings": _sum_timings(m["timings"] for m in metas), "statistics": statistics,
     }
-    atomic_write_json(out_dir / META_FILE, meta, indent=1, sort_keys=False)
-    meta["statistics"] = statistics_fn(open_dataset(out_dir))
     atomic_write_json(out_dir / META_FILE, meta, indent=1, sort_keys=False)
     return out_dir
 
@@ -309,10 +309,22 @@ class Dataset:
 
     def sequence_arrays(self, sequence_id: str) -> dict[str, np.ndarray]:
         """Per-step trans/root_orient/joints and the contact points of one sequence."""
+        with self.sequence_reader() as read:
+            return read(sequence_id)
+
+    @contextmanager
+    def sequence_reader(self) -> Iterator[Callable[[str], dict[str, np.ndarray]]]:
+        """``sequence_arrays`` for many sequences from one open sequences.npz: opening it parses
+        the zip index of every sequence (~40 ms on synth_small), too slow once per sequence."""
         with np.load(self.path / SEQUENCE_ARRAYS_FILE) as z:
-            if f"{sequence_id}/trans" not in z.files:
-                raise unknown_name("sequence", sequence_id, self.sequences["sequence_id"])
-            return {k: z[f"{sequence_id}/{k}"] for k in SEQUENCE_KEYS}
+            stored = set(z.files)
+
+            def read(sequence_id: str) -> dict[str, np.ndarray]:
+                if f"{sequence_id}/trans" not in stored:
+                    raise unknown_name("sequence", sequence_id, self.sequences["sequence_id"], limit=ID_LIST_LIMIT)
+                return {k: z[f"{sequence_id}/{k}"] for k in SEQUENCE_KEYS}
+
+            yield read
 
     def window_pixels(self, row: int) -> np.ndarray:
         """Stored (view, frame, y, x) map pixels of the window at table row ``row``."""

@@ -17,7 +17,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from benchmark.atomic import atomic_write_json
+from benchmark.atomic import atomic_write_json, read_json
 from benchmark.data import format as fmt
 from benchmark.data.paths import load_tier_config
 from benchmark.errors import BenchmarkError
@@ -31,19 +31,13 @@ def scene_dir_name(index: int) -> str:
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:
-    """A JSON-safe dict of a (dataclass) generator config, stored in dataset.json."""
-    raw = dataclasses.asdict(config) if dataclasses.is_dataclass(config) else dict(vars(config))
-    return json.loads(json.dumps(raw, default=list))
-
-
-def _set_gl_backend() -> None:
-    """Pick the headless MuJoCo backend (EGL, else OSMesa) before anything imports mujoco."""
-    from benchmark.sim.gl import select_gl_backend
-    select_gl_backend()
+    """A JSON-safe dict of a dataclass generator config, stored in dataset.json."""
+    return json.loads(json.dumps(dataclasses.asdict(config), default=list))
 
 
 def _default_simulate() -> Simulate:
-    _set_gl_backend()
+    """The real simulator, imported late (in each worker): importing it selects the headless GL
+    backend before mujoco loads (``benchmark.sim.gl.import_mujoco``)."""
     from benchmark.sim.simulate import simulate_scene
     return simulate_scene
 
@@ -57,19 +51,23 @@ def _build_scene(args: tuple[Any, int, str, Simulate | None]) -> tuple[int, floa
     return index, time.perf_counter() - t0
 
 
-def _differs(stored: dict[str, Any], config: dict[str, Any]) -> str:
-    """The generator keys two configs disagree on (a key missing on one side counts)."""
-    return ", ".join(sorted(k for k in set(stored) | set(config) if stored.get(k) != config.get(k)))
+def _check_same_generator(stored: dict[str, Any] | None, config: dict[str, Any], *, problem: str,
+                          advice: str) -> None:
+    """Refuse a folder whose recorded generator config is not ``config``, naming the keys that
+    differ (a key missing on one side counts): resuming or reusing it would mix two datasets."""
+    if stored != config:
+        stored = stored or {}
+        keys = ", ".join(sorted(k for k in set(stored) | set(config) if stored.get(k) != config.get(k)))
+        raise BenchmarkError(f"{problem} (differs in {keys}); {advice}")
 
 
-def _check_generator(out_dir: Path, config: dict[str, Any]) -> None:
-    """Refuse to resume a folder that was started with a different generator config."""
+def _start_or_resume(out_dir: Path, config: dict[str, Any]) -> None:
+    """Record ``config`` in a new generation folder, or check it against the one it was started with."""
     path = out_dir / GENERATOR_FILE
     if path.exists():
-        stored = json.loads(path.read_text())
-        if stored != config:
-            raise BenchmarkError(f"{out_dir} was started with a different generator config "
-                                 f"(differs in {_differs(stored, config)}); use another folder or delete it")
+        _check_same_generator(read_json(path, what="generator config"), config,
+                              problem=f"{out_dir} was started with a different generator config",
+                              advice="use another folder or delete it")
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_json(path, config, indent=1, sort_keys=False)
@@ -85,10 +83,9 @@ def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tup
     out_dir = Path(out_dir)
     cfg = config_to_dict(config)
     if (out_dir / fmt.META_FILE).exists():
-        stored = json.loads((out_dir / fmt.META_FILE).read_text()).get("generator")
-        if stored != cfg:
-            raise BenchmarkError(f"{out_dir} already holds a dataset made with a different generator config "
-                                 f"(differs in {_differs(stored or {}, cfg)})")
+        _check_same_generator(read_json(out_dir / fmt.META_FILE, what="dataset file").get("generator"), cfg,
+                              problem=f"{out_dir} already holds a dataset made with a different generator config",
+                              advice="use another folder or delete it")
         return out_dir
     if workers < 1:
         raise BenchmarkError(f"workers must be >= 1, got {workers}")
@@ -96,7 +93,7 @@ def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tup
         k, n = shard
         if not (n >= 1 and 0 <= k < n):
             raise BenchmarkError(f"shard must be (k, n) with 0 <= k < n, got {shard}")
-    _check_generator(out_dir, cfg)
+    _start_or_resume(out_dir, cfg)
     scenes_root = out_dir / "scenes"
     scenes_root.mkdir(exist_ok=True)
     indices = [i for i in range(int(config.num_scenes)) if shard is None or i % shard[1] == shard[0]]
@@ -125,7 +122,7 @@ def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tup
 
 def merge_shards(out_dir: Path, *, progress: bool = True) -> Path:
     """Assemble the final dataset once every scene folder exists; otherwise name the missing ones."""
-    from benchmark.data.stats import format_statistics, label_statistics
+    from benchmark.data.stats import format_statistics
 
     out_dir = Path(out_dir)
     if (out_dir / fmt.META_FILE).exists():
@@ -133,7 +130,7 @@ def merge_shards(out_dir: Path, *, progress: bool = True) -> Path:
     gen_path = out_dir / GENERATOR_FILE
     if not gen_path.exists():
         raise BenchmarkError(f"{out_dir} is not a generation folder: {gen_path} is missing")
-    cfg = json.loads(gen_path.read_text())
+    cfg = read_json(gen_path, what="generator config")
     scenes_root = out_dir / "scenes"
     dirs = [scenes_root / scene_dir_name(i) for i in range(int(cfg["num_scenes"]))]
     missing = [d.name for d in dirs if not d.is_dir()]
@@ -141,11 +138,11 @@ def merge_shards(out_dir: Path, *, progress: bool = True) -> Path:
         shown = ", ".join(missing[:10]) + (f" and {len(missing) - 10} more" if len(missing) > 10 else "")
         raise BenchmarkError(f"cannot merge {out_dir}: {len(missing)} of {len(dirs)} scenes missing ({shown})")
     fmt.assemble(out_dir, dirs, name=str(cfg.get("name", out_dir.name)), generator=cfg,
-                 seed=int(cfg.get("seed", 0)), statistics_fn=lambda ds: label_statistics(ds, None))
+                 seed=int(cfg.get("seed", 0)))
     shutil.rmtree(scenes_root)
     gen_path.unlink()
     if progress:
-        meta = json.loads((out_dir / fmt.META_FILE).read_text())
+        meta = read_json(out_dir / fmt.META_FILE, what="dataset file")
         print(format_statistics(meta["statistics"], title=f"{meta['name']}: {meta['counts']}"))
     return out_dir
 
@@ -158,11 +155,10 @@ def ensure_dataset(tier: str, data_root: Path, *, workers: int) -> Path:
     config = SynthConfig.from_dict(tier_cfg["generator"])
     out = Path(data_root) / tier
     if (out / fmt.META_FILE).exists():
-        ds = fmt.open_dataset(out)
-        if ds.meta["generator"] != config_to_dict(config):
-            raise BenchmarkError(f"dataset {out} was made with a different generator config than "
-                                 f"benchmark/conf/data/{tier}.yaml (differs in "
-                                 f"{_differs(ds.meta['generator'], config_to_dict(config))}); delete it to regenerate")
+        _check_same_generator(fmt.open_dataset(out).meta["generator"], config_to_dict(config),
+                              problem=f"dataset {out} was made with a different generator config than "
+                                      f"benchmark/conf/data/{tier}.yaml",
+                              advice="delete it to regenerate")
         return out
     print(f"dataset {tier} not found at {out}: generating it ({config.num_scenes} scenes, {workers} workers)")
     return generate_dataset(config, out, workers=workers)

@@ -50,41 +50,48 @@ def export_official(dataset: fmt.Dataset, out: Path) -> Path:
     out = Path(out)
     plans = dataset.scene_plans()
     w = dataset.windows
+    rows_of = w.groupby("sequence_id", sort=False).indices  # table rows of each sequence, ascending
+    no_rows = np.zeros(0, np.int64)
     for scene_id in sorted(plans):
         (out / scene_id).mkdir(parents=True, exist_ok=True)
         atomic_write_json(out / scene_id / PLAN_FILE, fmt.plan_to_json(plans[scene_id]), indent=1, sort_keys=False)
-    for seq in tqdm(dataset.sequences.itertuples(index=False), total=len(dataset.sequences), desc="export",
-                    unit="sequence"):
-        d = out / seq.scene_id / seq.sequence_id
-        arrays = dataset.sequence_arrays(seq.sequence_id)
-        rows = np.flatnonzero(w["sequence_id"].to_numpy() == seq.sequence_id)
-        steps, cam_pos, cam_xmat = [], [], []
-        for v in VIEWS:
-            (d / "observations" / v).mkdir(parents=True, exist_ok=True)
-            (d / "depth" / v).mkdir(parents=True, exist_ok=True)
-        for r in rows:
-            start = int(w["start_step"].iat[r])
-            for f, offset in enumerate(INPUT_FRAMES):
-                step = start + offset
-                steps.append(step)
-                cam_pos.append(dataset.cam_pos[r, :, f])
-                cam_xmat.append(dataset.cam_xmat[r, :, f])
-                for v, view in enumerate(VIEWS):
-                    _write_png(d / "observations" / view / f"{step:05d}.png", np.ascontiguousarray(dataset.rgb[r, v, f][..., ::-1]))
-                    _write_png(d / "depth" / view / f"{step:05d}.png", np.asarray(dataset.depth[r, v, f]))
-        n = len(arrays["trans"])
-        np.savez(d / MOTION_FILE, trans=arrays["trans"], root_orient=arrays["root_orient"],
-                 pose_body=np.zeros((n, 63)), betas=np.zeros(16), joints=arrays["joints"],
-                 cam_steps=np.array(steps, np.int64).reshape(-1), cam_pos=np.array(cam_pos, np.float32).reshape(-1, len(VIEWS), 3),
-                 cam_xmat=np.array(cam_xmat, np.float32).reshape(-1, len(VIEWS), 3, 3),
-                 fov_deg=np.float64(gen["fov_deg"]), visibility_tolerance=np.float64(gen["visibility_tolerance"]),
-                 body=np.array(seq.body))
-        cj = np.flatnonzero(np.asarray(seq.collision_joints))
-        collided = not pd.isna(seq.collision_step)
-        np.save(d / LABEL_FILE, cj.astype(np.int64) if collided else np.array([OFFICIAL_NO_COLLISION], np.int64))
-        np.save(d / COORDS_FILE, np.asarray(arrays["contact_points"], np.float64).reshape(-1, 3))
-        np.save(d / SPOT_FILE, np.array([int(seq.collision_step)] if collided else [], np.int64))
+    with dataset.sequence_reader() as read_sequence:
+        for seq in tqdm(dataset.sequences.itertuples(index=False), total=len(dataset.sequences), desc="export",
+                        unit="sequence"):
+            _export_sequence(dataset, seq, read_sequence(seq.sequence_id), rows_of.get(seq.sequence_id, no_rows),
+                             out / seq.scene_id / seq.sequence_id)
     return out
+
+
+def _export_sequence(dataset: fmt.Dataset, seq: Any, arrays: dict[str, np.ndarray], rows: np.ndarray, d: Path) -> None:
+    """Write one sequence folder: its windows' frames as PNGs, motion, label, contact points, collision step."""
+    gen, w = dataset.meta["generator"], dataset.windows
+    steps, cam_pos, cam_xmat = [], [], []
+    for v in VIEWS:
+        (d / "observations" / v).mkdir(parents=True, exist_ok=True)
+        (d / "depth" / v).mkdir(parents=True, exist_ok=True)
+    for r in rows:
+        start = int(w["start_step"].iat[r])
+        for f, offset in enumerate(INPUT_FRAMES):
+            step = start + offset
+            steps.append(step)
+            cam_pos.append(dataset.cam_pos[r, :, f])
+            cam_xmat.append(dataset.cam_xmat[r, :, f])
+            for v, view in enumerate(VIEWS):
+                _write_png(d / "observations" / view / f"{step:05d}.png", np.ascontiguousarray(dataset.rgb[r, v, f][..., ::-1]))
+                _write_png(d / "depth" / view / f"{step:05d}.png", np.asarray(dataset.depth[r, v, f]))
+    n = len(arrays["trans"])
+    np.savez(d / MOTION_FILE, trans=arrays["trans"], root_orient=arrays["root_orient"],
+             pose_body=np.zeros((n, 63)), betas=np.zeros(16), joints=arrays["joints"],
+             cam_steps=np.array(steps, np.int64).reshape(-1), cam_pos=np.array(cam_pos, np.float32).reshape(-1, len(VIEWS), 3),
+             cam_xmat=np.array(cam_xmat, np.float32).reshape(-1, len(VIEWS), 3, 3),
+             fov_deg=np.float64(gen["fov_deg"]), visibility_tolerance=np.float64(gen["visibility_tolerance"]),
+             body=np.array(seq.body))
+    cj = np.flatnonzero(np.asarray(seq.collision_joints))
+    collided = not pd.isna(seq.collision_step)
+    np.save(d / LABEL_FILE, cj.astype(np.int64) if collided else np.array([OFFICIAL_NO_COLLISION], np.int64))
+    np.save(d / COORDS_FILE, np.asarray(arrays["contact_points"], np.float64).reshape(-1, 3))
+    np.save(d / SPOT_FILE, np.array([int(seq.collision_step)] if collided else [], np.int64))
 
 
 # ----------------------------------------------------------------------------- import
@@ -149,18 +156,22 @@ def _read_sequence(d: Path, scene_id: str, fov: float | None, tol: float | None)
     if collided:
         joints[label] = 1
     step_index = {int(s): i for i, s in enumerate(m["cam_steps"])}
-    size: tuple[int, int] | None = None
+    size: tuple[int, int] | None = None  # of the first image read: every other one must match it
+
+    def png(folder: str, view: str, step: int) -> np.ndarray:
+        nonlocal size
+        img = _read_png(d / folder / view / f"{step:05d}.png", depth=folder == "depth", size=size)
+        size = img.shape[:2]
+        return img
+
     wins = []
     for k, (start, col) in enumerate(window_starts(n, cstep)):
         steps = [start + o for o in INPUT_FRAMES]
         absent = [s for s in steps if s not in step_index]
         if absent:
             raise BenchmarkError(f"official layout: {d / MOTION_FILE} has no camera pose for step {absent[0]}")
-        rgb = np.stack([np.stack([_read_png(d / "observations" / v / f"{s:05d}.png", depth=False, size=size)
-                                  for s in steps]) for v in VIEWS])
-        size = rgb.shape[2:4]
-        depth = np.stack([np.stack([_read_png(d / "depth" / v / f"{s:05d}.png", depth=True, size=size)
-                                    for s in steps]) for v in VIEWS]).astype(np.float64) / fmt.DEPTH_SCALE
+        rgb = np.stack([np.stack([png("observations", v, s) for s in steps]) for v in VIEWS])
+        depth = np.stack([np.stack([png("depth", v, s) for s in steps]) for v in VIEWS]).astype(np.float64) / fmt.DEPTH_SCALE
         idx = [step_index[s] for s in steps]
         cam_pos = m["cam_pos"][idx].transpose(1, 0, 2)
         cam_xmat = m["cam_xmat"][idx].transpose(1, 0, 2, 3)
@@ -198,6 +209,8 @@ def import_official(src: Path, out_dir: Path, *, name: str, fov_deg: float | Non
         raise BenchmarkError(f"import name {name!r} is a shipped synth tier; choose another "
                              f"(taken: {', '.join(tier_names())})")
     src, out_dir = Path(src), Path(out_dir)
+    if (out_dir / fmt.META_FILE).exists():  # merge_shards would keep it and ignore the import
+        raise BenchmarkError(f"import target {out_dir} already holds a dataset; delete it or choose another name")
     if not src.is_dir():
         raise BenchmarkError(f"official layout: folder not found: {src}")
     scenes = sorted(p for p in src.iterdir() if p.is_dir())

@@ -5,7 +5,6 @@ whether cameras face sensible directions, depth is exact and labels land on the 
 """
 from __future__ import annotations
 
-import difflib
 from pathlib import Path
 
 import matplotlib
@@ -19,7 +18,7 @@ from matplotlib.patches import Polygon, Rectangle  # noqa: E402
 from benchmark.constants import INPUT_FRAMES, JOINTS, VIEWS, WINDOW  # noqa: E402
 from benchmark.data.format import DEPTH_SCALE, Dataset  # noqa: E402
 from benchmark.data.loader import gaussian_matrix, heatmaps_from_pixels  # noqa: E402
-from benchmark.errors import BenchmarkError  # noqa: E402
+from benchmark.errors import ID_LIST_LIMIT, unknown_name  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 #: Furniture height classes for the plan (top of the item, or hanging when its bottom is high).
@@ -38,9 +37,7 @@ def _row_of(dataset: Dataset, sample_id: str) -> int:
     ids = dataset.windows["sample_id"]
     hit = np.flatnonzero(ids.to_numpy() == sample_id)
     if not len(hit):
-        close = difflib.get_close_matches(sample_id, list(ids), n=3)
-        hint = f" Close matches: {', '.join(close)}." if close else ""
-        raise BenchmarkError(f"unknown sample {sample_id!r} in {dataset.path} ({len(ids)} samples).{hint}")
+        raise unknown_name(f"{dataset.name} sample", sample_id, ids, limit=ID_LIST_LIMIT)
     return int(hit[0])
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pandas as pd
 
 from benchmark.constants import JOINTS, NUM_FRAMES, VIEWS
 
@@ -12,16 +13,16 @@ if TYPE_CHECKING:
     from benchmark.data.splits import Split
 
 
-def _subset_stats(ds: "Dataset", rows: np.ndarray) -> dict[str, Any]:
-    w = ds.windows.iloc[rows]
+def _subset_stats(windows: pd.DataFrame, map_pixels: np.ndarray, rows: np.ndarray) -> dict[str, Any]:
+    w = windows.iloc[rows]
     col = w["col"].to_numpy().astype(bool)
     joints = np.stack(w["joint"].to_numpy()) if len(w) else np.zeros((0, len(JOINTS)), int)
     pos_rows = rows[col]
     visible = np.zeros((len(pos_rows), len(VIEWS), NUM_FRAMES), bool)
-    starts = ds.windows["map_start"].to_numpy()
-    counts = ds.windows["map_count"].to_numpy()
+    starts = windows["map_start"].to_numpy()
+    counts = windows["map_count"].to_numpy()
     for k, r in enumerate(pos_rows):
-        pix = np.asarray(ds.map_pixels[starts[r]: starts[r] + counts[r]])
+        pix = np.asarray(map_pixels[starts[r]: starts[r] + counts[r]])
         visible[k, pix[:, 0], pix[:, 1]] = True
     n_pos = int(col.sum())
     return {
@@ -44,10 +45,17 @@ def label_statistics(dataset: "Dataset", split: "Split | None") -> dict[str, Any
 
     Without a split the whole dataset is one subset, ``all`` (what dataset.json records).
     """
-    seq = dataset.windows["sequence_id"].to_numpy()
     if split is None:
-        return {"all": _subset_stats(dataset, np.arange(len(seq)))}
-    return {name: _subset_stats(dataset, np.flatnonzero(np.isin(seq, ids))) for name, ids in split.subsets.items()}
+        return whole_statistics(dataset.windows, dataset.map_pixels)
+    seq = dataset.windows["sequence_id"].to_numpy()
+    return {name: _subset_stats(dataset.windows, dataset.map_pixels, np.flatnonzero(np.isin(seq, ids)))
+            for name, ids in split.subsets.items()}
+
+
+def whole_statistics(windows: pd.DataFrame, map_pixels: np.ndarray) -> dict[str, Any]:
+    """``label_statistics(dataset, None)`` from the tables themselves: assembly records them in
+    dataset.json, which must exist before the dataset can be opened."""
+    return {"all": _subset_stats(windows, map_pixels, np.arange(len(windows)))}
 
 
 def format_statistics(stats: dict[str, Any], *, title: str) -> str:

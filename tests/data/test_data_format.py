@@ -1,10 +1,12 @@
 """Opening datasets: missing, half-written and corrupt folders each name the bad file."""
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from benchmark.data.format import Dataset, open_dataset, plan_from_json, plan_to_json
@@ -110,3 +112,38 @@ def test_label_hash_mismatch(copy: Path) -> None:
 def test_unknown_sequence(fake_dataset: Dataset) -> None:
     with pytest.raises(BenchmarkError, match="unknown sequence 'scene_0000_seq_09'.*Did you mean"):
         fake_dataset.sequence_arrays("scene_0000_seq_09")
+
+
+def test_unknown_sequence_lists_a_few(fake_dataset: Dataset, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A dataset's sequence ids are thousands: the error lists ID_LIST_LIMIT of them and the count."""
+    monkeypatch.setattr("benchmark.data.format.ID_LIST_LIMIT", 5)
+    with pytest.raises(BenchmarkError, match=r"Valid \(15\): scene_0000_seq_000, .* and 10 more$"):
+        fake_dataset.sequence_arrays("scene_0000_seq_09")
+
+
+def test_sequence_reader_reads_many(fake_dataset: Dataset) -> None:
+    ids = list(fake_dataset.sequences["sequence_id"])
+    with fake_dataset.sequence_reader() as read:
+        for sid in ids:
+            assert np.array_equal(read(sid)["trans"], fake_dataset.sequence_arrays(sid)["trans"])
+        with pytest.raises(BenchmarkError, match="unknown sequence 'nope'"):
+            read("nope")
+
+
+def _edit_meta(copy: Path, **changes: object) -> None:
+    meta = json.loads((copy / "dataset.json").read_text())
+    (copy / "dataset.json").write_text(json.dumps({**meta, **changes}))
+
+
+def test_other_format_version(copy: Path) -> None:
+    _edit_meta(copy, format_version=99)
+    with pytest.raises(BenchmarkError, match=r"dataset.json: format version 99, this code reads 1"):
+        open_dataset(copy)
+
+
+def test_map_offsets_beyond_pixels(copy: Path) -> None:
+    w = pd.read_parquet(copy / "windows.parquet")
+    w.loc[len(w) - 1, "map_count"] += 1_000_000
+    w.to_parquet(copy / "windows.parquet", index=False)
+    with pytest.raises(BenchmarkError, match="windows.parquet: map offsets beyond map_pixels.npy"):
+        open_dataset(copy)

@@ -118,3 +118,21 @@ def test_scene_without_sequences(tmp_path: Path) -> None:
     assert "scene_0001" not in set(ds.windows["scene_id"]) and ds.meta["counts"]["scenes"] == 4
     with pytest.raises(BenchmarkError, match="produced no windows \\(4 scenes\\)"):
         _gen(tmp_path / "b", config=dataclasses.replace(CFG, sequences_per_scene=0))
+
+
+def test_corrupt_generator_file_on_resume(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    _gen(out, shard=(0, 2))
+    (out / "generator.json").write_text('{"seed": ')
+    with pytest.raises(BenchmarkError, match=f"corrupt generator config {out / 'generator.json'}"):
+        _gen(out)
+
+
+def test_duplicate_sequence_ids_refused(tmp_path: Path) -> None:
+    def sim(config: FakeConfig, index: int):  # every scene claims scene 0's sequence ids
+        result = fake_simulate(config, index)
+        return dataclasses.replace(result, sequences=[dataclasses.replace(s, sequence_id=f"scene_0000_seq_{k:03d}")
+                                                      for k, s in enumerate(result.sequences)])
+
+    with pytest.raises(BenchmarkError, match="duplicate sample id 'scene_0000_seq_000_w00' .*must be unique"):
+        _gen(tmp_path / "a", simulate=sim)

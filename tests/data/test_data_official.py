@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -102,3 +104,52 @@ def test_missing_source(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
     with pytest.raises(BenchmarkError, match="no scene folders"):
         import_official(tmp_path / "empty", tmp_path / "out", name="x")
+
+
+def test_import_refuses_an_existing_dataset(exported: Path, tmp_path: Path) -> None:
+    """merge_shards keeps a finished dataset, so importing over one would silently keep the old data."""
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "dataset.json").write_text("{}")
+    with pytest.raises(BenchmarkError, match=f"import target {out} already holds a dataset; delete it or choose"):
+        import_official(exported, out, name="x")
+    assert sorted(p.name for p in out.iterdir()) == ["dataset.json"]
+
+
+def _edit_motion(seq: Path, edit: Callable[[dict[str, np.ndarray]], None]) -> None:
+    with np.load(seq / "motion_seq.npz") as z:
+        motion = {k: z[k] for k in z.files}
+    edit(motion)
+    np.savez(seq / "motion_seq.npz", **motion)
+
+
+def _image_of_other_size(seq: Path) -> None:  # not the first one read, so the size is already known
+    img = cv2.imread(str(seq / "observations" / "head" / "00000.png"))
+    cv2.imwrite(str(seq / "observations" / "head" / "00000.png"), cv2.resize(img, (8, 8)))
+
+
+def _short_trans(seq: Path) -> None:
+    _edit_motion(seq, lambda m: m.update(trans=m["trans"][:, :2]))
+
+
+def _no_pose_for_step_0(seq: Path) -> None:
+    def edit(m: dict[str, np.ndarray]) -> None:
+        keep = m["cam_steps"] != 0
+        m.update({k: m[k][keep] for k in ("cam_steps", "cam_pos", "cam_xmat")})
+    _edit_motion(seq, edit)
+
+
+@pytest.mark.parametrize("damage, msg", [
+    (lambda seq: (seq / "observations" / "left_knee" / "00005.png").write_bytes(b"junk"),
+     "unreadable image .*observations/left_knee/00005.png"),
+    (lambda seq: shutil.copy(seq / "depth" / "head" / "00000.png", seq / "observations" / "head" / "00000.png"),
+     "observations/head/00000.png must be an 8-bit RGB PNG, got uint16"),
+    (_image_of_other_size, "observations/head/00000.png is 8x8, expected 16x16"),
+    (_short_trans, r"trans \(\d+, 2\) / joints .* must be \[L, 3\] / \[L, 22, 3\]"),
+    (_no_pose_for_step_0, "motion_seq.npz has no camera pose for step 0"),
+], ids=["unreadable", "rgb-16-bit", "other-size", "trans-shape", "no-pose"])
+def test_bad_sequence_files(broken: tuple[Path, Path], tmp_path: Path, damage, msg: str) -> None:
+    copy, seq = broken
+    damage(seq)
+    with pytest.raises(BenchmarkError, match=msg):
+        import_official(copy, tmp_path / "out", name="x")

@@ -19,3 +19,10 @@ def test_data_root_precedence(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_unknown_tier() -> None:
     with pytest.raises(BenchmarkError, match="unknown dataset 'synth_nope'"):
         load_tier_config("synth_nope")
+
+
+def test_tier_without_generator_section(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "synth_odd.yaml").write_text("name: synth_odd\n")
+    monkeypatch.setattr("benchmark.data.paths._tier_dir", lambda: tmp_path)
+    with pytest.raises(BenchmarkError, match="synth_odd.yaml has no 'generator' section"):
+        load_tier_config("synth_odd")

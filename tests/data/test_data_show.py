@@ -21,7 +21,9 @@ def test_show_positive_sample(fake_dataset: Dataset, tmp_path: Path) -> None:
 
 
 def test_unknown_sample(fake_dataset: Dataset, tmp_path: Path) -> None:
-    with pytest.raises(BenchmarkError, match="unknown sample 'scene_0000_seq_000_w9'.*Close matches: scene_0000_seq_000_w0"):
+    """Forty sample ids: the message lists 20 of them, says how many, and keeps the close matches."""
+    with pytest.raises(BenchmarkError, match=r"unknown fake_tiny sample 'scene_0000_seq_000_w9'\. Did you mean one of "
+                       r"'scene_0000_seq_000_w0\d'.*\? Valid \(40\): scene_0000_seq_000_w00, .* and 20 more$"):
         show_sample(fake_dataset, "scene_0000_seq_000_w9", tmp_path)
 
 

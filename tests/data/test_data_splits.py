@@ -8,10 +8,13 @@ from pathlib import Path
 import pytest
 
 from benchmark.constants import SUBSETS
-from benchmark.data.format import Dataset
+from benchmark.data.format import Dataset, open_dataset
+from benchmark.data.generate import generate_dataset
 from benchmark.data.splits import (Split, check_split_matches, load_split, make_split, read_split,
                                    split_for_dataset, write_split)
 from benchmark.errors import BenchmarkError
+
+from .fake_sim import FakeConfig, fake_simulate
 
 
 def test_subsets_partition_sequences(fake_dataset: Dataset, fake_split: Split) -> None:
@@ -92,3 +95,9 @@ def test_committed_synth_tiny_split() -> None:
     split = load_split("synth_tiny")
     assert split.tier == "synth_tiny" and split.version == 1 and len(split.labels_sha256) == 64
     assert all(split.subsets[name] for name in SUBSETS)
+
+
+def test_one_scene_cannot_be_split(tmp_path: Path) -> None:
+    out = generate_dataset(FakeConfig(num_scenes=1), tmp_path / "one", progress=False, simulate=fake_simulate)
+    with pytest.raises(BenchmarkError, match="dataset 'fake_tiny' has 1 scene\\(s\\); a split needs at least 2"):
+        make_split(open_dataset(out))
