@@ -18,20 +18,23 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark.avoid.controller import check_model_for_avoid
-from benchmark.avoid.experiment import AvoidanceResult, check_controls, run_avoidance
+from benchmark.avoid.experiment import (DEFAULT_DELTA_DEG, DEFAULT_THRESHOLD, AvoidanceResult, check_controls,
+                                        run_avoidance)
 from benchmark.avoid.report import FIGURE_DIR, RESULT_FILE, plot_examples, rate_text, result_payload
 from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
-from benchmark.atomic import write_once_json
+from benchmark.atomic import refuse_overwrite, write_once_json
 from benchmark.train.checkpoint import load_model, resolve_checkpoint
+from benchmark.train.runner import (adapter_name, data_provenance, model_provenance, prepare_data, split_name,
+                                    split_provenance)
 
 
 @dataclass(frozen=True, kw_only=True)
 class AvoidSettings:
-    """The ``avoid:`` config section (benchmark/conf/avoid/default.yaml)."""
+    """The ``avoid:`` config section (in benchmark/conf/config.yaml)."""
 
-    delta_deg: float = 5.0
-    threshold: float = 0.5
+    delta_deg: float = DEFAULT_DELTA_DEG
+    threshold: float = DEFAULT_THRESHOLD
     max_sequences: int | None = None     # cap for quick runs: a seeded random subset of the test sequences
     figures: int = 6                     # top-down PNGs written (originally colliding sequences first)
 
@@ -43,7 +46,7 @@ class AvoidSettings:
             if key not in valid:
                 raise unknown_name("avoid setting", key, valid)
         s = cls(**raw)
-        check_controls(delta_deg=s.delta_deg, threshold=s.threshold)
+        check_controls(delta_deg=s.delta_deg, threshold=s.threshold)   # fail fast, before any data is loaded
         if s.max_sequences is not None and s.max_sequences < 1:
             raise BenchmarkError(f"avoid.max_sequences must be >= 1 or null, got {s.max_sequences}")
         if s.figures < 0:
@@ -62,7 +65,7 @@ def select_sequences(ids: list[str], max_sequences: int | None, *, seed: int) ->
 
 def check_checkpoint_model(ckpt: dict[str, Any], *, model_name: str, path: Path) -> None:
     """The checkpoint must hold the adapter the command line names."""
-    trained = str(ckpt["model"].get("name") or ckpt["model"].get("_target_"))
+    trained = adapter_name(ckpt["model"])
     if trained != model_name:
         raise BenchmarkError(f"checkpoint {path} holds adapter {trained!r} but model={model_name!r} was given; "
                              f"pass model={trained}")
@@ -85,27 +88,23 @@ def check_checkpoint_data(ckpt: dict[str, Any], *, dataset: Any, split: Any, pat
 def avoid_command(cfg: DictConfig) -> Path:
     """Run the experiment for ``cfg.checkpoint`` on ``cfg.split``; returns the written avoidance.json."""
     from benchmark.results.provenance import provenance
-    from benchmark.train.runner import prepare_data
 
     started = time.perf_counter()
     settings = AvoidSettings.from_config(cfg.get("avoid", {}))
-    split_name = str(cfg.split.name)
-    if split_name not in SPLIT_TEST_SUBSET:
-        raise unknown_name("split", split_name, SPLIT_TEST_SUBSET)
+    split = split_name(cfg)
     if not cfg.checkpoint:
         raise BenchmarkError("avoid needs checkpoint=<run folder or model.pt>")
     ckpt_file = resolve_checkpoint(cfg.checkpoint)
     adapter, ckpt = load_model(ckpt_file)
     model_name = str(cfg.model.name)
     check_checkpoint_model(ckpt, model_name=model_name, path=ckpt_file)
-    check_model_for_avoid(adapter, model_name)
+    check_model_for_avoid(adapter, model_name)      # fail fast: prepare_data may generate the dataset
     context = prepare_data(cfg)
     check_checkpoint_data(ckpt, dataset=context.dataset, split=context.split, path=ckpt_file)
-    out_dir = Path(cfg.out) if cfg.out else ckpt_file.parent / split_name
+    out_dir = Path(cfg.out) if cfg.out else ckpt_file.parent / split
     result_path = out_dir / RESULT_FILE
-    if result_path.exists():
-        raise BenchmarkError(f"refusing to overwrite finished file {result_path}; delete it or pass out=DIR")
-    subset = SPLIT_TEST_SUBSET[split_name]
+    refuse_overwrite(result_path, hint="delete it or pass out=DIR")
+    subset = SPLIT_TEST_SUBSET[split]
     ids = select_sequences(context.split.subset(subset), settings.max_sequences, seed=int(cfg.seed))
     torch.set_num_threads(1)     # one step at a time, batch 1: threads only add contention
     result = run_avoidance(adapter, context.dataset, ids, delta_deg=settings.delta_deg,
@@ -113,13 +112,11 @@ def avoid_command(cfg: DictConfig) -> Path:
                            seed=int(cfg.bootstrap.seed))
     figures = plot_examples(result, context.dataset.scene_plans(), out_dir / FIGURE_DIR, count=settings.figures,
                             seed=int(cfg.seed))
-    ds, split = context.dataset, context.split
     payload = result_payload(result, provenance={
-        "model": {k: ckpt["model"].get(k) for k in ("name", "views", "modality", "map", "size")},
+        "model": model_provenance(ckpt["model"]),
         "checkpoint": str(ckpt_file),
-        "data": {"name": ds.name, "version": ds.meta.get("format_version"), **{
-            f"{k}_hash": ds.meta["sha256"][k] for k in ("dataset", "labels", "frames")}},
-        "split": {"name": split_name, "subset": subset, "file": split.path.name, "sha256": split.sha256},
+        "data": data_provenance(context.dataset),
+        "split": split_provenance(split, subset, context.split),
         "max_sequences": settings.max_sequences,
         "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed),
                   "bootstrap_replicates": int(cfg.bootstrap.replicates)},
@@ -127,7 +124,7 @@ def avoid_command(cfg: DictConfig) -> Path:
         "total_wall_s": round(time.perf_counter() - started, 2),
         "provenance": provenance()})
     write_once_json(result_path, payload)
-    print(summary_text(result, model_name=model_name, split=split_name))
+    print(summary_text(result, model_name=model_name, split=split))
     print(result_path)
     return result_path
 

@@ -20,9 +20,11 @@ import torch
 from torch import nn
 
 from benchmark.constants import CONTROL_FRAMES, HORIZON, ROOT_VIEW, WINDOW
-from benchmark.data.format import DEPTH_SCALE, depth_to_mm
+from benchmark.data.format import depth_to_mm
+from benchmark.data.loader import frames_to_input
 from benchmark.errors import BenchmarkError
 from benchmark.sim.rollout import Rollout
+from benchmark.train.losses import map_probs
 
 POLICIES: tuple[str, ...] = ("none", "oracle", "model")
 
@@ -92,16 +94,15 @@ class ModelController:
         self.adapter, self.frames, self.delta_rad, self.threshold = adapter, frames, delta_rad, threshold
         self._root = list(adapter.views).index(ROOT_VIEW)
         self._cache: dict[int, torch.Tensor] = {}
-        self.probabilities: list[float] = []
+        self.peak_probability: float | None = None    # highest collision probability predicted so far
 
     def _observe(self, rollout: Rollout, step: int) -> torch.Tensor:
-        """[V, C, H, W] input of one step, converted exactly as the training loader converts stored frames."""
+        """[V, C, H, W] input of one step, converted exactly as the training loader converts stored frames
+        (depth is rounded to the stored millimetres first)."""
         if step not in self._cache:
             x = self.frames(rollout, step)
-            if self.adapter.modality == "rgb":
-                self._cache[step] = torch.from_numpy(x).permute(0, 3, 1, 2).float().div_(255.0)
-            else:
-                self._cache[step] = torch.from_numpy(depth_to_mm(x).astype(np.float32) / DEPTH_SCALE).unsqueeze(1)
+            modality = self.adapter.modality
+            self._cache[step] = frames_to_input(depth_to_mm(x) if modality == "depth" else x, modality)
         return self._cache[step]
 
     def turn(self, rollout: Rollout) -> float:
@@ -115,9 +116,7 @@ class ModelController:
         with torch.no_grad():
             out = self.adapter(frames.unsqueeze(0))
         p = float(torch.sigmoid(out.col_logit[0]))
-        self.probabilities.append(p)
+        self.peak_probability = p if self.peak_probability is None else max(self.peak_probability, p)
         if p < self.threshold:
             return 0.0
-        root = out.map_logits[0, self._root, -1]
-        probs = torch.softmax(root.flatten().float(), dim=0).reshape(root.shape).numpy()
-        return heatmap_turn_sign(probs) * self.delta_rad
+        return heatmap_turn_sign(map_probs(out.map_logits[0, self._root, -1]).numpy()) * self.delta_rad

@@ -28,8 +28,12 @@ from benchmark.avoid.controller import (POLICIES, Controller, ModelController, N
 from benchmark.avoid.replay import ReplayStart, SceneReplay, ViewRenderer, check_replay, parse_sequence_id, synth_config
 from benchmark.constants import HORIZON, WINDOW
 from benchmark.data.format import Dataset
-from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.errors import ID_LIST_LIMIT, BenchmarkError, unknown_name
 from benchmark.metrics.bootstrap import percentile_interval, replicate_weights
+
+#: The paper's controls (Algorithm 1): turn 5 degrees per step while the collision probability is >= 0.5.
+DEFAULT_DELTA_DEG = 5.0
+DEFAULT_THRESHOLD = 0.5
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -154,17 +158,22 @@ def summarize(policy: str, outcomes: list[SequenceOutcome], weights: list[np.nda
 
 
 def check_controls(*, delta_deg: float, threshold: float) -> None:
+    """The turn must be positive and the threshold a probability that can be reached."""
     if not delta_deg > 0:
         raise BenchmarkError(f"avoid.delta_deg must be > 0, got {delta_deg}")
     if not 0 < threshold <= 1:
         raise BenchmarkError(f"avoid.threshold must be in (0, 1], got {threshold}")
 
 
-def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Sequence[str], *, delta_deg: float = 5.0,
-                  threshold: float = 0.5, policies: Sequence[str] = POLICIES, n_boot: int = 1000,
-                  seed: int = 0, progress: bool = True) -> AvoidanceResult:
+def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Sequence[str], *,
+                  delta_deg: float = DEFAULT_DELTA_DEG, threshold: float = DEFAULT_THRESHOLD,
+                  policies: Sequence[str] = POLICIES, n_boot: int = 1000, seed: int = 0,
+                  progress: bool = True) -> AvoidanceResult:
     """Replay ``sequence_ids`` of ``dataset`` under each policy (``none`` always runs first: it checks
-    the replay reproduces the stored sequence). ``adapter`` is needed only for the ``model`` policy."""
+    the replay reproduces the stored sequence). ``adapter`` is needed only for the ``model`` policy.
+
+    The controls and the adapter are checked here for every caller; ``avoid_command`` checks them
+    once more before loading data, so a bad setting fails before a dataset is generated."""
     for p in policies:
         if p not in POLICIES:
             raise unknown_name("avoid policy", p, POLICIES)
@@ -182,7 +191,7 @@ def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Seq
     keys = {s: parse_sequence_id(s) for s in sequence_ids}
     missing = [s for s in sequence_ids if s not in table.index]
     if missing:
-        raise unknown_name("sequence", missing[0], list(table.index))
+        raise unknown_name("sequence", missing[0], list(table.index), limit=ID_LIST_LIMIT)
     started = time.perf_counter()
     outcomes: dict[str, dict[str, SequenceOutcome]] = {p: {} for p in order}
     by_scene = sorted(sequence_ids, key=lambda s: (keys[s].scene_index, keys[s].sequence_index))
@@ -190,35 +199,36 @@ def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Seq
     scene: SceneReplay | None = None
     renderer: ViewRenderer | None = None
     try:
-        for sid in by_scene:
-            key = keys[sid]
-            if scene is None or scene.scene_index != key.scene_index:
-                _close(renderer, scene)
-                scene = SceneReplay(config, key.scene_index)
-                renderer = ViewRenderer(scene.sim, adapter.views, adapter.modality) if "model" in order else None
-            stored = dataset.sequence_arrays(sid)
-            original = _collision_step(table.at[sid, "collision_step"])
-            stored_steps = int(table.at[sid, "num_steps"])
-            limit = stored_steps + (HORIZON if original is not None else 0)
-            makers: dict[str, Callable[[], Controller]] = {
-                "none": NoController,
-                "oracle": lambda: OracleController(delta_rad=delta_rad, collision_step=original,
-                                                   contact_points=stored["contact_points"]),
-                "model": lambda: ModelController(adapter, frames=renderer, delta_rad=delta_rad, threshold=threshold),
-            }
-            for policy in order:
-                start = scene.start(key.sequence_index)
-                rollout, controller = start.rollout, makers[policy]()
-                step, turns, contact = drive(start, controller, limit=stored_steps if policy == "none" else limit)
-                if policy == "none":
-                    check_replay(sid, rollout, replay_collision=step, stored_collision=original,
-                                 stored_trans=stored["trans"])
-                outcomes[policy][sid] = SequenceOutcome(
-                    sequence_id=sid, policy=policy, original_collision_step=original, collision_step=step,
-                    steps=rollout.num_steps, interventions=turns, path=np.asarray(rollout.pelvis)[:, :2],
-                    peak_probability=max(getattr(controller, "probabilities", []), default=None),
-                    collision_xy=contact)
-            bar.update()
+        with dataset.sequence_reader() as read_sequence:
+            for sid in by_scene:
+                key = keys[sid]
+                if scene is None or scene.scene_index != key.scene_index:
+                    _close(renderer, scene)
+                    scene = SceneReplay(config, key.scene_index)
+                    renderer = ViewRenderer(scene.sim, adapter.views, adapter.modality) if "model" in order else None
+                stored = read_sequence(sid)
+                original = _collision_step(table.at[sid, "collision_step"])
+                stored_steps = int(table.at[sid, "num_steps"])
+                limit = stored_steps + (HORIZON if original is not None else 0)
+                makers: dict[str, Callable[[], Controller]] = {
+                    "none": NoController,
+                    "oracle": lambda: OracleController(delta_rad=delta_rad, collision_step=original,
+                                                       contact_points=stored["contact_points"]),
+                    "model": lambda: ModelController(adapter, frames=renderer, delta_rad=delta_rad, threshold=threshold),
+                }
+                for policy in order:
+                    start = scene.start(key.sequence_index)
+                    rollout, controller = start.rollout, makers[policy]()
+                    step, turns, contact = drive(start, controller, limit=stored_steps if policy == "none" else limit)
+                    if policy == "none":
+                        check_replay(sid, rollout, replay_collision=step, stored_collision=original,
+                                     stored_trans=stored["trans"])
+                    outcomes[policy][sid] = SequenceOutcome(
+                        sequence_id=sid, policy=policy, original_collision_step=original, collision_step=step,
+                        steps=rollout.num_steps, interventions=turns, path=np.asarray(rollout.pelvis)[:, :2],
+                        peak_probability=getattr(controller, "peak_probability", None),
+                        collision_xy=contact)
+                bar.update()
     finally:
         bar.close()
         _close(renderer, scene)

@@ -81,8 +81,8 @@ class SceneReplay:
             bound.apply_defaults()
             self._starts[bound.arguments["seq_id"]] = dict(bound.arguments)
 
-        with mock.patch.object(simulate, "run_sequence", record):
-            self.plan = simulate.simulate_scene(config, scene_index).plan
+        with mock.patch.object(simulate, "run_sequence", record):   # builds the scene; record() keeps each start
+            simulate.simulate_scene(config, scene_index)
         first = next(iter(self._starts.values()), None)
         if first is None:
             raise BenchmarkError(f"scene {scene_index} of {config.name!r} has no sequences to replay")

@@ -53,6 +53,20 @@ def heatmaps_from_pixels(pix: np.ndarray, view_pos: np.ndarray, n_views: int, ky
     return maps
 
 
+def frames_to_input(x: np.ndarray, modality: str) -> torch.Tensor:
+    """Stored frames -> model input, the one conversion training, ``avoid`` and ``predict`` share.
+
+    ``rgb``: ``[..., H, W, 3]`` uint8 -> ``[..., 3, H, W]`` float in [0, 1]; ``depth``: ``[..., H, W]``
+    uint16 millimetres (as stored; see ``depth_to_mm``) -> ``[..., 1, H, W]`` float metres. Frames
+    made at run time go through ``depth_to_mm`` first, so a model sees depth exactly as in training.
+    """
+    if modality == "rgb":
+        return torch.from_numpy(x).movedim(-1, -3).float().div_(255.0)
+    if modality == "depth":
+        return torch.from_numpy(x.astype(np.float32) / DEPTH_SCALE).unsqueeze(-3)
+    raise unknown_name("modality", modality, MODALITIES)
+
+
 class WindowDataset(TorchDataset):
     """The windows of one split subset, as dicts of tensors per DESIGN §4."""
 
@@ -104,11 +118,8 @@ class WindowDataset(TorchDataset):
 
     def frames(self, i: int) -> torch.Tensor:
         r = self._rows[i]
-        if self.modality == "rgb":
-            x = np.asarray(self.dataset.rgb[r, self._view_idx])               # [V, T, H, W, 3] uint8
-            return torch.from_numpy(x).permute(0, 1, 4, 2, 3).float().div_(255.0)
-        x = np.asarray(self.dataset.depth[r, self._view_idx])                  # [V, T, H, W] uint16 mm
-        return torch.from_numpy(x.astype(np.float32) / DEPTH_SCALE).unsqueeze(2)
+        store = self.dataset.rgb if self.modality == "rgb" else self.dataset.depth
+        return frames_to_input(np.asarray(store[r, self._view_idx]), self.modality)   # [V, T, C, H, W]
 
     def heatmaps(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
         """map [V, T, H, W] (each sums to 1 or is zero) and map_valid [V, T] of item ``i``."""

@@ -12,19 +12,23 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-#: Keys an experiment entry may set on the model config.
+#: Keys an experiment entry may set on the model config: ``model`` first, the rest are ``model.<key>`` overrides.
 ENTRY_KEYS = ("model", "views", "modality", "map")
 
 
 def entry_overrides(entry: Mapping[str, Any]) -> list[str]:
+    """The Hydra overrides of one experiment entry: ``model=...`` then its ``model.<key>=...`` settings."""
     from benchmark.errors import BenchmarkError
 
     unknown = sorted(set(entry) - set(ENTRY_KEYS))
-    if unknown or "model" not in entry:
-        raise BenchmarkError(f"experiment entry {dict(entry)} has unknown keys {unknown} or no model; "
+    if unknown:
+        raise BenchmarkError(f"experiment entry {dict(entry)} has unknown keys {unknown}; "
                              f"valid keys: {', '.join(ENTRY_KEYS)}")
+    if "model" not in entry:
+        raise BenchmarkError(f"experiment entry {dict(entry)} has no 'model'; every entry names one "
+                             f"(valid keys: {', '.join(ENTRY_KEYS)})")
     overrides = [f"model={entry['model']}"]
-    for key in ("views", "modality", "map"):
+    for key in ENTRY_KEYS[1:]:
         if key in entry:
             value = entry[key]
             overrides.append(f"model.{key}={str(value).lower() if isinstance(value, bool) else value}")

@@ -7,9 +7,7 @@ import torch
 import torch.nn.functional as F
 
 from benchmark.contract import AdapterOutput
-
-#: The saliency-benchmark epsilon of DESIGN §3; also keeps log(0) out of the target term.
-EPS = 1e-7
+from benchmark.metrics.kl import KL_EPS  # the saliency-benchmark epsilon; here it keeps log(0) out of the target term
 
 
 @dataclass
@@ -25,13 +23,20 @@ def map_log_probs(map_logits: torch.Tensor) -> torch.Tensor:
     return F.log_softmax(map_logits.flatten(-2).float(), dim=-1)
 
 
+def map_probs(map_logits: torch.Tensor) -> torch.Tensor:
+    """Softmax over each map's pixels, shape kept: ``[..., H, W] -> [..., H, W]`` (each map sums to 1).
+
+    The per-pixel probabilities evaluation scores, ``avoid`` steers by and ``predict`` draws."""
+    return F.softmax(map_logits.flatten(-2).float(), dim=-1).reshape(map_logits.shape)
+
+
 def map_kl(map_logits: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
     """Mean KL(target ‖ prediction) over the maps whose target is non-empty (0 when none is)."""
     if not bool(valid.any()):
         return map_logits.sum() * 0.0  # keeps the graph (and DDP's gradient buckets) connected
     log_pred = map_log_probs(map_logits)[valid]
     y = target.flatten(-2)[valid]
-    return (y * (torch.log(y.clamp_min(EPS)) - log_pred)).sum(-1).mean()
+    return (y * (torch.log(y.clamp_min(KL_EPS)) - log_pred)).sum(-1).mean()
 
 
 def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor]) -> LossTerms:

@@ -25,13 +25,13 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
-from benchmark.constants import SPLIT_TEST_SUBSET
+from benchmark.constants import NUM_JOINTS, SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json
 from benchmark.results.runs import model_key
+from benchmark.results.schema import RESULT_FILE
 
 TRAIN_RECORD = "train.json"
-RESULT_FILE = "result.json"
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,33 @@ def model_config(cfg: DictConfig) -> dict[str, Any]:
     return model
 
 
+def adapter_name(model: Mapping[str, Any]) -> str:
+    """The adapter a model config builds: its registered ``name`` or its ``_target_``."""
+    return str(model.get("name") or model.get("_target_"))
+
+
+def model_provenance(model: Mapping[str, Any]) -> dict[str, Any]:
+    """The model fields ``result.json`` and ``avoidance.json`` record.
+
+    A key a hand-written checkpoint config lacks reads as None, except ``map``: the registry's default, true."""
+    return {"name": adapter_name(model), "views": model.get("views"), "modality": model.get("modality"),
+            "map": bool(model.get("map", True)), "size": model.get("size")}
+
+
+def data_provenance(dataset: Any) -> dict[str, Any]:
+    """Which dataset (format version and hashes) a result was computed on."""
+    sha = dataset.meta["sha256"]
+    return {"name": dataset.name, "version": dataset.meta["format_version"], "dataset_hash": sha["dataset"],
+            "labels_hash": dataset.labels_sha256, "frames_hash": sha["frames"]}
+
+
+def split_provenance(name: str, subset: str, split: Any) -> dict[str, Any]:
+    """Which split file (and its test subset) a result was computed on."""
+    return {"name": name, "subset": subset, "file": split.path.name, "sha256": split.sha256}
+
+
 def split_name(cfg: DictConfig) -> str:
+    """``cfg.split.name``, checked against the splits that have a test subset."""
     name = cfg.split.name
     if name not in SPLIT_TEST_SUBSET:
         raise unknown_name("split", name, SPLIT_TEST_SUBSET)
@@ -118,12 +144,17 @@ def build_adapter_for(cfg: DictConfig) -> torch.nn.Module:
     return build_from_config(model_config(cfg), image_size=int(cfg.protocol.image_size))
 
 
-def _loader(context: DataContext, subset: str, adapter: torch.nn.Module, cfg: DictConfig, *,
-            batch_size: int, shuffle: bool) -> torch.utils.data.DataLoader:
+def _windows(context: DataContext, subset: str, adapter: torch.nn.Module, cfg: DictConfig) -> Any:
+    """The subset's WindowDataset as ``adapter`` reads it (its views and modality)."""
     from benchmark.data.loader import WindowDataset
 
-    data = WindowDataset(context.dataset, context.split, subset, views=list(adapter.views),
+    return WindowDataset(context.dataset, context.split, subset, views=list(adapter.views),
                          modality=adapter.modality, heatmap_sigma=float(cfg.protocol.heatmap_sigma))
+
+
+def _loader(context: DataContext, subset: str, adapter: torch.nn.Module, cfg: DictConfig, *,
+            batch_size: int, shuffle: bool) -> torch.utils.data.DataLoader:
+    data = _windows(context, subset, adapter, cfg)
     generator = torch.Generator().manual_seed(int(cfg.seed))
     workers = int(cfg.protocol.num_workers)
     return torch.utils.data.DataLoader(data, batch_size=batch_size, shuffle=shuffle, num_workers=workers,
@@ -147,8 +178,9 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
     record_path = paths.train_dir / TRAIN_RECORD
     identity = _identity(cfg, context)
     last = paths.train_dir / "checkpoints" / "last.ckpt"
+    resume_from = last if (cfg.resume and last.exists()) else None
     if not is_rank_zero():  # a DDP worker joins the training that rank 0 set up
-        return _train(cfg, paths, context, identity, resume_from=last if (cfg.resume and last.exists()) else None)
+        return _train(cfg, paths, context, identity, resume_from=resume_from)
     if record_path.exists():
         record = read_json(record_path)
         stale = {k: (record.get("identity", {}).get(k), v) for k, v in identity.items()
@@ -163,7 +195,7 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
     if paths.train_dir.exists() and any(paths.train_dir.iterdir()) and not cfg.resume:
         raise BenchmarkError(f"{paths.train_dir} holds an unfinished training; pass resume=true to continue it "
                              "or delete the folder to start over")
-    return _train(cfg, paths, context, identity, resume_from=last if (cfg.resume and last.exists()) else None)
+    return _train(cfg, paths, context, identity, resume_from=resume_from)
 
 
 def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Mapping[str, str], *,
@@ -193,14 +225,12 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": int(cfg.seed),
                               "protocol": cfg.protocol.name}
     if not getattr(adapter, "trainable", True):
-        windows = context.dataset.windows
-        train_labels = windows[windows["sequence_id"].isin(context.split.subsets["train"])]
-        adapter.fit_labels(torch.tensor(train_labels["col"].to_numpy(), dtype=torch.float32),
-                           torch.tensor(np.stack(train_labels["joint"].to_numpy()), dtype=torch.float32))
+        targets = _windows(context, "train", adapter, cfg).targets()
+        adapter.fit_labels(torch.from_numpy(targets["col"]), torch.from_numpy(targets["joint"]))
         record.update(best_epoch=None, best_val_loss=None, epochs=0)
     else:
         proto = cfg.protocol
-        module = CollisionModule(adapter=adapter, adapter_name=str(model.get("name") or model.get("_target_")),
+        module = CollisionModule(adapter=adapter, adapter_name=adapter_name(model),
                                  optimizer=proto.optimizer, scheduler=proto.scheduler,
                                  image_size=int(proto.image_size))
         train_loader = _loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
@@ -244,13 +274,14 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
     renamed by the caller's atomic step) so evaluation never holds all maps in memory.
     """
     from benchmark.metrics import KLTerms, kl_terms
+    from benchmark.train.losses import map_probs
 
     adapter.eval()
     data = loader.dataset
     n = len(data)
     ids: list[str] = []
     col_prob = np.empty(n, dtype=np.float64)
-    joint_prob = np.empty((n, 10), dtype=np.float64)
+    joint_prob = np.empty((n, NUM_JOINTS), dtype=np.float64)
     kl_sum = np.zeros(n, dtype=np.float64)
     kl_count = np.zeros(n, dtype=np.int64)
     maps = None
@@ -262,7 +293,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
         col_prob[offset:offset + b] = torch.sigmoid(out.col_logit.float()).numpy()
         joint_prob[offset:offset + b] = torch.sigmoid(out.joint_logits.float()).numpy()
         if out.map_logits is not None:
-            prob = torch.softmax(out.map_logits.float().flatten(-2), dim=-1).reshape(out.map_logits.shape).numpy()
+            prob = map_probs(out.map_logits).numpy()
             terms = kl_terms(batch["map"].numpy(), prob, batch["map_valid"].numpy())
             kl_sum[offset:offset + b] = terms.sum
             kl_count[offset:offset + b] = terms.count
@@ -299,25 +330,18 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
         os.replace(tmp_maps, eval_dir / "maps.npy")
     atomic_write_bytes(eval_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
     now = time.perf_counter()
-    dataset = context.dataset
     model = model_config(cfg)
     result = {
         "schema_version": SCHEMA_VERSION,
         "run_id": str(eval_dir.relative_to(Path(cfg.paths.runs))),  # run_paths puts every run under paths.runs
         "status": "complete",
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "model": {"name": str(model.get("name") or model.get("_target_")), "views": model["views"],
-                  "modality": model["modality"], "map": bool(model["map"]), "size": model["size"],
-                  "num_parameters": int(train_record["num_parameters"])},
+        "model": {**model_provenance(model), "num_parameters": int(train_record["num_parameters"])},
         "protocol": cfg.protocol.name,
-        "data": {"name": dataset.name, "version": dataset.meta["format_version"],
-                 "dataset_hash": dataset.meta["sha256"]["dataset"], "labels_hash": dataset.labels_sha256,
-                 "frames_hash": dataset.meta["sha256"]["frames"]},
-        "split": {"name": split_name(cfg), "subset": subset, "file": context.split.path.name,
-                  "sha256": context.split.sha256},
+        "data": data_provenance(context.dataset),
+        "split": split_provenance(split_name(cfg), subset, context.split),
         "counts": scores.counts,
-        "metrics": {k: (None if v is None else {"value": v.value, "ci_low": v.ci_low, "ci_high": v.ci_high})
-                    for k, v in scores.metrics.items()},
+        "metrics": {k: (None if v is None else v.to_dict()) for k, v in scores.metrics.items()},
         "curves": scores.curves,
         "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed)},
         "provenance": provenance(),

@@ -26,8 +26,11 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from benchmark.constants import FPS, INPUT_FRAMES, JOINTS, WINDOW
+from benchmark.data.format import depth_to_mm
+from benchmark.data.loader import frames_to_input
 from benchmark.errors import BenchmarkError
 from benchmark.atomic import atomic_write_bytes
+from benchmark.train.losses import map_probs
 from benchmark.video.reader import VIDEO_SUFFIXES, center_square, is_colour, open_video, resampled_frames
 from benchmark.video.render import blend_heatmap
 
@@ -95,14 +98,12 @@ def load_root_model(checkpoint: Path) -> RootModel:
 
 
 def list_videos(video: Path) -> list[Path]:
-    """A file as given, or a folder's files with a video suffix (sorted)."""
+    """A folder's files with a video suffix (sorted), or anything else as given (``open_video`` checks it)."""
     if video.is_dir():
         files = sorted(p for p in video.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES)
         if not files:
             raise BenchmarkError(f"no video files in folder {video} (looked for {', '.join(VIDEO_SUFFIXES)})")
         return files
-    if not video.exists():
-        raise BenchmarkError(f"video {video} does not exist (give a video file or a folder of videos)")
     return [video]
 
 
@@ -112,11 +113,12 @@ def _overlay_names(videos: list[Path]) -> dict[Path, str]:
     return {v: f"{v.stem if stems.count(v.stem) == 1 else v.name.replace('.', '_')}.overlay.mp4" for v in videos}
 
 
-def _model_input(small_bgr: np.ndarray, modality: str, depth_max_m: float) -> np.ndarray:
-    """One step's model frame ``[C, S, S]`` float32 from the resized square crop."""
+def model_input(small_bgr: np.ndarray, modality: str, depth_max_m: float) -> torch.Tensor:
+    """One step's model frame ``[C, S, S]`` from the resized square crop, as training data is converted:
+    RGB from BGR; depth from grey level g as g / 255 * depth_max_m metres, rounded to the stored millimetres."""
     if modality == "depth":
-        return (small_bgr[None, ..., 0].astype(np.float32) / 255.0) * depth_max_m
-    return np.ascontiguousarray(small_bgr[..., ::-1].transpose(2, 0, 1), dtype=np.float32) / 255.0
+        return frames_to_input(depth_to_mm(small_bgr[..., 0] / 255.0 * depth_max_m), modality)
+    return frames_to_input(cv2.cvtColor(small_bgr, cv2.COLOR_BGR2RGB), modality)
 
 
 @dataclass
@@ -127,13 +129,10 @@ class _Prediction:
 
 
 @torch.no_grad()
-def _run_window(model: RootModel, window: list[np.ndarray]) -> _Prediction:
-    frames = torch.from_numpy(np.stack([window[i] for i in INPUT_FRAMES]))[None, None]
+def _run_window(model: RootModel, window: list[torch.Tensor]) -> _Prediction:
+    frames = torch.stack([window[i] for i in INPUT_FRAMES])[None, None]
     out = model.adapter(frames)
-    heat = None
-    if out.map_logits is not None:
-        last = out.map_logits[0, 0, -1].float()
-        heat = torch.softmax(last.flatten(), 0).reshape(last.shape).numpy()
+    heat = None if out.map_logits is None else map_probs(out.map_logits[0, 0, -1]).numpy()
     return _Prediction(col_prob=float(torch.sigmoid(out.col_logit[0])),
                        joint_prob=torch.sigmoid(out.joint_logits[0]).numpy().astype(np.float64), heat=heat)
 
@@ -181,7 +180,7 @@ def predict_video(model: RootModel, path: Path, overlay: Path, *, stride_frames:
     try:
         if not writer.isOpened():
             raise BenchmarkError(f"cannot write overlay {overlay}: OpenCV has no 'mp4v' encoder here")
-        window: deque[np.ndarray] = deque(maxlen=WINDOW)
+        window: deque[torch.Tensor] = deque(maxlen=WINDOW)
         prediction, steps, coloured = None, 0, False
         estimate = max(int(capture.get(cv2.CAP_PROP_FRAME_COUNT) / info.fps * FPS), 0) or None  # -1: unknown
         for step, frame in enumerate(tqdm(resampled_frames(capture, info), total=estimate, unit="step",
@@ -192,7 +191,7 @@ def predict_video(model: RootModel, path: Path, overlay: Path, *, stride_frames:
             if coloured and model.modality == "depth":
                 raise BenchmarkError(f"video {path} is in colour but the checkpoint's model reads depth; give a "
                                      f"grey-scale depth video (grey level g = g / 255 * {depth_max_m} m)")
-            window.append(_model_input(small, model.modality, depth_max_m))
+            window.append(model_input(small, model.modality, depth_max_m))
             start = step - WINDOW + 1
             if start >= 0 and start % stride_frames == 0:
                 prediction = _run_window(model, list(window))

@@ -26,14 +26,13 @@ COLOUR_SPREAD = 16
 class VideoInfo:
     path: Path
     fps: float
-    width: int
-    height: int
 
 
 def open_video(path: Path) -> tuple[cv2.VideoCapture, VideoInfo]:
-    """Open ``path`` or raise a one-line BenchmarkError naming it."""
+    """Open ``path`` or raise a one-line BenchmarkError naming it (the one place a video path is checked)."""
     if not path.is_file():
-        raise BenchmarkError(f"video {path} does not exist or is not a file")
+        raise BenchmarkError(f"video {path} does not exist or is not a file "
+                             "(give a video file or a folder of videos)")
     capture = cv2.VideoCapture(str(path))
     if not capture.isOpened():
         raise BenchmarkError(f"cannot read video {path}: OpenCV cannot decode it (not a video, or a codec it lacks)")
@@ -41,9 +40,7 @@ def open_video(path: Path) -> tuple[cv2.VideoCapture, VideoInfo]:
     if not (math.isfinite(fps) and 0 < fps <= 1000):
         capture.release()
         raise BenchmarkError(f"video {path} reports frame rate {fps}; need 0 < fps <= 1000 to resample to {FPS} Hz")
-    info = VideoInfo(path=path, fps=fps, width=int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
-                     height=int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
-    return capture, info
+    return capture, VideoInfo(path=path, fps=fps)
 
 
 def resampled_frames(capture: cv2.VideoCapture, info: VideoInfo) -> Iterator[np.ndarray]:

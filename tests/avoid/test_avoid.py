@@ -174,6 +174,38 @@ def test_model_controller_gates_and_turns_away_from_predicted_side():
     assert early.turn(_FakeRollout(WINDOW - 1)) == 0.0          # before the first full window
 
 
+def test_model_controller_keeps_the_peak_probability():
+    controller = ModelController(_FixedAdapter(3.0, slice(0, 10)), frames=_black, delta_rad=0.1, threshold=0.5)
+    controller.turn(_FakeRollout(WINDOW - 1))                 # no full window yet: nothing predicted
+    assert controller.peak_probability is None
+    controller.turn(_FakeRollout(WINDOW))
+    controller.adapter.col_logit = -3.0                        # a lower prediction does not lower the peak
+    controller.turn(_FakeRollout(WINDOW + 1))
+    assert controller.peak_probability == pytest.approx(float(torch.sigmoid(torch.tensor(3.0))))
+
+
+@pytest.mark.parametrize("modality", ["rgb", "depth"])
+def test_model_controller_input_equals_the_training_loader(tiny, matching_split, modality):
+    """A rendered step reaches the model exactly as the loader hands the stored frame to training."""
+    from benchmark.constants import CONTROL_FRAMES, VIEWS
+    from benchmark.data.format import DEPTH_SCALE
+    from benchmark.data.loader import WindowDataset
+
+    data = WindowDataset(tiny, matching_split, "train", views=["pelvis"], modality=modality)
+    row = data._rows[0]
+    stored = tiny.rgb if modality == "rgb" else tiny.depth
+    frames = np.asarray(stored[row, [VIEWS.index("pelvis")]])           # [1, T, H, W(, 3)] as the loader reads
+    if modality == "depth":
+        # the renderer gives float metres, off the stored millimetres by under half a millimetre
+        frames = frames.astype(np.float32) / np.float32(DEPTH_SCALE) + np.float32(0.0003)
+    adapter = _FixedAdapter(3.0, slice(0, 10))
+    adapter.modality = modality
+    controller = ModelController(adapter, frames=lambda rollout, step: frames[:, CONTROL_FRAMES.index(step)],
+                                 delta_rad=0.1, threshold=0.5)
+    controller.turn(_FakeRollout(WINDOW))                      # the first window: steps CONTROL_FRAMES
+    assert torch.equal(adapter.inputs[0][0], data.frames(0))
+
+
 def test_model_controller_renders_each_step_once():
     controller = ModelController(_FixedAdapter(3.0, slice(0, 10)), frames=_black, delta_rad=0.1, threshold=0.5)
     rollout = _FakeRollout(WINDOW)

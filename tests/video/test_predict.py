@@ -7,13 +7,14 @@ import cv2
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 from omegaconf import OmegaConf
 
 from benchmark.constants import JOINTS, NUM_JOINTS
 from benchmark.errors import BenchmarkError
 from benchmark.registry import build_adapter
 from benchmark.train.checkpoint import save_model
-from benchmark.video.predict import OVERLAY_SIZE, predict_command, predict_videos
+from benchmark.video.predict import OVERLAY_SIZE, model_input, predict_command, predict_videos
 from benchmark.video.reader import open_video, resampled_frames
 
 IMAGE = 32
@@ -99,7 +100,7 @@ def test_depth_model_reads_grey_video(models, tmp_path):
 
 
 @pytest.mark.parametrize(("model", "make", "message"), [
-    ("map", lambda d: d / "missing.mp4", "does not exist"),
+    ("map", lambda d: d / "missing.mp4", "does not exist or is not a file"),
     ("map", lambda d: (d / "junk.mp4").write_bytes(b"not a video" * 50) and d / "junk.mp4", "cannot read video"),
     ("map", lambda d: _write(d / "empty.avi", [], fourcc="MJPG"), "has no frames"),
     ("map", lambda d: _write(d / "short.mp4", _colour_frames(20)), "too short: 20 steps"),
@@ -113,6 +114,38 @@ def test_bad_video_gets_one_line_error_naming_it(models, tmp_path, model, make, 
     text = str(exc.value)
     assert video.name in text and "\n" not in text
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+
+
+def test_open_video_refuses_a_folder(tmp_path):
+    with pytest.raises(BenchmarkError, match=f"video {tmp_path} does not exist or is not a file"):
+        open_video(tmp_path)
+
+
+def test_depth_input_is_rounded_to_millimetres_like_the_stored_data():
+    from benchmark.data.format import DEPTH_SCALE, depth_to_mm
+
+    grey = np.arange(IMAGE * IMAGE, dtype=np.int64).reshape(IMAGE, IMAGE) % 256
+    small = np.repeat(grey[..., None], 3, axis=-1).astype(np.uint8)
+    x = model_input(small, "depth", 10.0)
+    assert tuple(x.shape) == (1, IMAGE, IMAGE) and x.dtype == torch.float32
+    expected = depth_to_mm(grey / 255.0 * 10.0).astype(np.float32) / np.float32(DEPTH_SCALE)
+    np.testing.assert_array_equal(x[0].numpy(), expected)
+    assert float(x[0, 0, 1]) == pytest.approx(0.039)             # 1 / 255 * 10 m = 39.2 mm -> 39 mm
+
+
+def test_rgb_input_is_rgb_in_unit_range():
+    small = np.zeros((IMAGE, IMAGE, 3), np.uint8)
+    small[..., 0] = 255                                          # blue in OpenCV's BGR
+    x = model_input(small, "rgb", 10.0)
+    assert tuple(x.shape) == (3, IMAGE, IMAGE)
+    assert x[2].eq(1.0).all() and x[:2].eq(0.0).all()
+
+
+def test_frames_to_input_names_the_bad_modality():
+    from benchmark.data.loader import frames_to_input
+
+    with pytest.raises(BenchmarkError, match="unknown modality 'thermal'.*depth, rgb"):
+        frames_to_input(np.zeros((2, 2), np.uint16), "thermal")
 
 
 def test_multi_view_model_is_refused_naming_its_views(models, tmp_path):
