@@ -188,8 +188,8 @@ def describe_adapters(*, image_size: int = 64) -> list[dict[str, Any]]:
         }
         try:
             model = build_from_config(cfg, image_size=image_size)
-        except BenchmarkError as exc:
-            row["error"] = str(exc)
+        except Exception as exc:  # noqa: BLE001 - a third-party constructor may raise anything
+            row["error"] = str(exc) if isinstance(exc, BenchmarkError) else f"{type(exc).__name__}: {exc}"
         else:
             row["params"] = sum(p.numel() for p in model.parameters())
         rows.append(row)
@@ -207,4 +207,5 @@ def format_adapter_table(rows: list[dict[str, Any]] | None = None) -> str:
     ]
     widths = [max(len(row[i]) for row in table) for i in range(len(header))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in table]
+    lines += [f"{r['name']}: {r['error']}" for r in rows if r.get("error")]   # why it is unavailable
     return "\n".join(lines)

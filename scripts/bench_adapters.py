@@ -113,6 +113,9 @@ def main() -> None:
     parser.add_argument("--table", choices=("cpu", "paper"), help="print the per-adapter profile table instead")
     parser.add_argument("--cpu-time", action="store_true", help="time with process CPU time (use with --threads 1)")
     args = parser.parse_args()
+    unknown = sorted(set(args.only or ()) - set(CONFIGS))
+    if unknown:
+        parser.error(f"unknown configuration(s) {', '.join(map(repr, unknown))}; valid: {', '.join(map(repr, CONFIGS))}")
     torch.set_num_threads(args.threads)
     global CLOCK
     if args.cpu_time:

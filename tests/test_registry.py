@@ -187,5 +187,16 @@ def test_describe_survives_a_broken_plugin(fake_distribution):
     rows = {r["name"]: r for r in registry.describe_adapters(image_size=32)}
     assert rows["broken_ep"]["params"] is None and "cannot load entry point" in rows["broken_ep"]["error"]
     assert rows["fake_ep"]["params"] == 0
-    line = next(l for l in registry.format_adapter_table(list(rows.values())).splitlines() if l.startswith("broken_ep"))
+    text = registry.format_adapter_table(list(rows.values())).splitlines()
+    line = next(l for l in text if l.startswith("broken_ep"))
     assert line.endswith("unavailable")
+    assert any(l.startswith("broken_ep: ") and "cannot load entry point" in l for l in text)
+
+
+def test_describe_survives_a_plugin_constructor_that_raises(monkeypatch):
+    def explode(**kwargs):
+        raise TypeError("unexpected keyword 'size'")
+
+    monkeypatch.setitem(registry._REGISTRY, "exploding", explode)
+    row = next(r for r in registry.describe_adapters(image_size=32) if r["name"] == "exploding")
+    assert row["params"] is None and row["error"] == "TypeError: unexpected keyword 'size'"
