@@ -21,6 +21,11 @@ from benchmark.errors import BenchmarkError, unknown_name
 
 #: Input channels per modality.
 CHANNELS: dict[str, int] = {"rgb": 3, "depth": 1}
+#: Per-modality (mean, std) that ``standardize`` removes. RGB uses TimeSformer's own input
+#: statistics (0.45 / 0.225 per channel); depth (metres) uses the mean and std of the synth_small
+#: training windows' depth, rounded. Raw [0, 1] RGB has a pixel std of about 0.13, so without this
+#: every patch token is dominated by one shared direction (docs/protocol.md, "input normalisation").
+INPUT_STATS: dict[str, tuple[float, float]] = {"rgb": (0.45, 0.225), "depth": (2.0, 1.0)}
 ATTENTION_IMPLS: tuple[str, ...] = ("sdpa", "manual")
 
 #: Token layout everywhere in the backbone: batch, view, time, patch, head, head-dim.
@@ -46,6 +51,11 @@ class TransformerSize:
     mlp_ratio: float
     map_stride: int
     attention: str = "sdpa"
+    #: Standardise the input per channel with ``INPUT_STATS`` (False: raw [0, 1] RGB / metres).
+    input_norm: bool = True
+    #: Std of the truncated-normal init of linear layers and embeddings (TimeSformer's 0.02);
+    #: 0 keeps PyTorch's default initialisation.
+    init_std: float = 0.02
 
 
 #: "cpu" is chosen from the profile in docs/adapters.md; "paper" is the paper's backbone.
@@ -95,6 +105,28 @@ def check_frames(frames: Tensor, *, adapter: str, views: int, channels: int, ima
         raise BenchmarkError(
             f"adapter {adapter!r}: frames have shape {list(frames.shape)}, expected [B, {', '.join(map(str, expected))}]"
         )
+
+
+def standardize(frames: Tensor, modality: str) -> Tensor:
+    """``(x - mean) / std`` with the modality's ``INPUT_STATS``; part of the adapter, so training,
+    evaluation, ``avoid`` and ``predict`` all see the same input."""
+    mean, std = INPUT_STATS[modality]
+    return (frames - mean) / std
+
+
+def init_transformer_(module: nn.Module, *, std: float) -> None:
+    """TimeSformer/ViT initialisation: truncated normal (±2 std) linear weights, zero biases,
+    unit LayerNorms. ``std`` 0 leaves PyTorch's defaults (the protocol before this recipe)."""
+    if std <= 0:
+        return
+    for m in module.modules():
+        if isinstance(m, nn.Linear):
+            nn.init.trunc_normal_(m.weight, std=std, a=-2 * std, b=2 * std)
+            if m.bias is not None:
+                nn.init.zeros_(m.bias)
+        elif isinstance(m, nn.LayerNorm):
+            nn.init.ones_(m.weight)
+            nn.init.zeros_(m.bias)
 
 
 def split_logits(logits: Tensor, map_logits: Tensor | None) -> AdapterOutput:
@@ -227,6 +259,7 @@ class TransformerAdapter(nn.Module):
             if map
             else None
         )
+        init_transformer_(self, std=cfg.init_std)
 
     def embed(self, frames: Tensor) -> Tensor:
         """``frames [B, V, T, C, H, W]`` -> tokens ``[B, V, T, N, D]`` (eq. 1)."""
@@ -238,7 +271,7 @@ class TransformerAdapter(nn.Module):
     def forward(self, frames: Tensor) -> AdapterOutput:
         check_frames(frames, adapter=self.NAME, views=len(self.views), channels=CHANNELS[self.modality],
                      image_size=self.image_size)
-        x = self.embed(frames)
+        x = self.embed(standardize(frames, self.modality) if self.cfg.input_norm else frames)
         for block in self.blocks:
             x = block(x)
         x = self.norm(x)

@@ -15,7 +15,8 @@ import torch
 from einops import rearrange
 from torch import Tensor, nn
 
-from baselines.common import CHANNELS, LocalizationHead, check_frames, check_geometry, resolve_size, split_logits
+from baselines.common import (CHANNELS, LocalizationHead, check_frames, check_geometry, resolve_size, split_logits,
+                              standardize)
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS
 from benchmark.contract import AdapterOutput
 from benchmark.registry import register_adapter
@@ -32,6 +33,8 @@ class CNNSize:
     hidden: int
     map_stride: int
     channels_last: bool = False
+    #: Standardise the input per channel (``baselines.common.INPUT_STATS``).
+    input_norm: bool = True
 
 
 CNN_SIZES: dict[str, CNNSize] = {
@@ -78,7 +81,7 @@ class Time2Col(nn.Module):
         check_frames(frames, adapter=self.NAME, views=len(self.views), channels=CHANNELS[self.modality],
                      image_size=self.image_size)
         b, nv, nt = frames.shape[:3]
-        x = frames.flatten(0, 2)
+        x = (standardize(frames, self.modality) if self.cfg.input_norm else frames).flatten(0, 2)
         if self.cfg.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         features = self.cnn(x)

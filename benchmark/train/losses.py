@@ -39,7 +39,17 @@ def map_kl(map_logits: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) 
     return (y * (torch.log(y.clamp_min(KL_EPS)) - log_pred)).sum(-1).mean()
 
 
-def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor]) -> LossTerms:
+@dataclass(frozen=True)
+class LossWeights:
+    """Weights of the three terms (the protocol's ``loss_weights``); 1/1/1 is DESIGN §2's plain sum."""
+
+    col: float = 1.0
+    joint: float = 1.0
+    map: float = 1.0
+
+
+def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor], weights: LossWeights = LossWeights()) -> LossTerms:
+    """The weighted sum of the terms; ``LossTerms`` holds the unweighted terms for logging."""
     col = batch["col"].float()
     col_term = F.binary_cross_entropy_with_logits(out.col_logit.float(), col)
     positive = col > 0.5
@@ -50,8 +60,8 @@ def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor]) -> LossTe
     else:
         joint_term = out.joint_logits.sum() * 0.0
     map_term = None
-    total = col_term + joint_term
+    total = weights.col * col_term + weights.joint * joint_term
     if out.map_logits is not None:
         map_term = map_kl(out.map_logits, batch["map"], batch["map_valid"])
-        total = total + map_term
+        total = total + weights.map * map_term
     return LossTerms(total=total, col=col_term, joint=joint_term, map=map_term)

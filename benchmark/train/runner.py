@@ -232,11 +232,12 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         proto = cfg.protocol
         module = CollisionModule(adapter=adapter, adapter_name=adapter_name(model),
                                  optimizer=proto.optimizer, scheduler=proto.scheduler,
-                                 image_size=int(proto.image_size))
+                                 image_size=int(proto.image_size), loss_weights=proto.get("loss_weights"))
+        monitor = dict(proto.get("monitor") or {"metric": "val/loss", "mode": "min"})
         train_loader = _loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
         val_loader = _loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
         checkpoint = ModelCheckpoint(dirpath=paths.train_dir / "checkpoints", filename="best",
-                                     monitor="val/loss", mode="min", save_last=True)
+                                     monitor=monitor["metric"], mode=monitor["mode"], save_last=True)
         trainer = L.Trainer(
             max_epochs=int(proto.max_epochs), limit_train_batches=proto.limit_train_batches,
             limit_val_batches=proto.limit_val_batches, accelerator=cfg.trainer.accelerator,
@@ -252,10 +253,15 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         best = checkpoint.best_model_path or str(paths.train_dir / "checkpoints" / "last.ckpt")
         state = torch.load(best, map_location="cpu", weights_only=False)
         module.load_state_dict(state["state_dict"])
-        score = checkpoint.best_model_score
-        record.update(best_epoch=int(state.get("epoch", -1)), epochs=int(proto.max_epochs),
-                      best_val_loss=float(score) if score is not None else None,
-                      train_samples=len(train_loader.dataset), val_samples=len(val_loader.dataset))
+        from benchmark.train.curves import convergence, draw_curves, read_epochs
+
+        epochs = read_epochs(paths.train_dir / "logs")
+        best_epoch = int(state.get("epoch", -1))
+        record.update(best_epoch=best_epoch, epochs=int(proto.max_epochs),
+                      best_val_loss=_epoch_value(epochs, best_epoch, "val/loss"),
+                      train_samples=len(train_loader.dataset), val_samples=len(val_loader.dataset),
+                      convergence=convergence(epochs, monitor=monitor["metric"], mode=monitor["mode"]))
+        draw_curves(epochs, paths.train_dir / "curves.png", title=paths.train_dir.name)
     record["train_wall_s"] = round(time.perf_counter() - started, 2)
     record["num_parameters"] = sum(p.numel() for p in adapter.parameters())
     save_model(paths.train_dir / CHECKPOINT_NAME, adapter=adapter, model_cfg=model,
@@ -263,6 +269,13 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     atomic_write_json(paths.train_dir / TRAIN_RECORD, record)  # last: marks the training finished
     adapter.eval()
     return adapter, record
+
+
+def _epoch_value(epochs: pd.DataFrame, epoch: int, column: str) -> float | None:
+    """One epoch's logged value (None when that epoch or column was not logged)."""
+    if column not in epochs or epoch not in epochs.index or pd.isna(epochs.at[epoch, column]):
+        return None
+    return float(epochs.at[epoch, column])
 
 
 @torch.no_grad()
@@ -347,7 +360,8 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
         "provenance": provenance(),
         "timing": {"train_wall_s": train_record["train_wall_s"], "eval_wall_s": round(now - eval_started, 2),
                    "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
-        "training": {k: train_record.get(k) for k in ("best_epoch", "best_val_loss", "epochs", "train_samples")},
+        "training": {k: train_record.get(k)
+                     for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence")},
     }
     write_result(validate_result(result, source=str(paths.result)), paths.result)
     return eval_dir

@@ -11,8 +11,10 @@ batch_size: 8
 eval_batch_size: 32
 max_epochs: 6
 limit_train_batches: 100
-limit_val_batches: 8
+limit_val_batches: 1.0
 heatmap_sigma: 2.0
 num_workers: 0
 optimizer: {name: adamw, lr: 5.0e-4, weight_decay: 0.05, momentum: 0.0}
 scheduler: {name: cosine, milestones: [], gamma: 1.0, warmup_fraction: 0.05}
+loss_weights: {col: 1.0, joint: 1.0, map: 1.0}
+monitor: {metric: val/col, mode: min}

@@ -12,3 +12,5 @@ heatmap_sigma: 6.0
 num_workers: 4
 optimizer: {name: sgd, lr: 1.0e-4, weight_decay: 0.0, momentum: 0.9}
 scheduler: {name: multistep, milestones: [25, 35, 45], gamma: 0.1, warmup_fraction: 0.0}
+loss_weights: {col: 1.0, joint: 1.0, map: 1.0}
+monitor: {metric: val/loss, mode: min}
