@@ -21,11 +21,12 @@ from benchmark.errors import BenchmarkError, unknown_name
 
 #: Input channels per modality.
 CHANNELS: dict[str, int] = {"rgb": 3, "depth": 1}
-#: Per-modality (mean, std) that ``standardize`` removes. RGB uses TimeSformer's own input
-#: statistics (0.45 / 0.225 per channel); depth (metres) uses the mean and std of the synth_small
-#: training windows' depth, rounded. Raw [0, 1] RGB has a pixel std of about 0.13, so without this
-#: every patch token is dominated by one shared direction (docs/protocol.md, "input normalisation").
-INPUT_STATS: dict[str, tuple[float, float]] = {"rgb": (0.45, 0.225), "depth": (2.0, 1.0)}
+#: Per-modality (mean, std) that ``standardize`` removes: the statistics of synth_small's
+#: training windows (600 random windows, all views and frames; scripts/recipe.py --stats):
+#: RGB 0.35 / 0.125 in every channel, depth 1.7 m / 1.1 m. Raw [0, 1] RGB has a shared offset and a
+#: pixel std of about 0.13, so without this every patch token is dominated by one shared direction
+#: (docs/protocol.md, "The CPU recipe").
+INPUT_STATS: dict[str, tuple[float, float]] = {"rgb": (0.35, 0.125), "depth": (1.7, 1.1)}
 ATTENTION_IMPLS: tuple[str, ...] = ("sdpa", "manual")
 
 #: Token layout everywhere in the backbone: batch, view, time, patch, head, head-dim.

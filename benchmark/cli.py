@@ -18,7 +18,8 @@ from benchmark.errors import BenchmarkError, unknown_name  # noqa: E402
 
 GROUPS = ("data", "model", "split", "protocol", "trainer", "experiment", "paths")
 #: Commands whose first positional argument becomes an override.
-POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "other"}
+POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "other",
+              "curves": "checkpoint"}
 USAGE = """usage: copilot-bench <command> [key=value ...]
 
 commands:
@@ -36,6 +37,7 @@ commands:
   avoid            closed-loop collision avoidance in the simulator
   predict          run a checkpoint on real videos
   figures          paper-style heatmap / attention figures for a run
+  curves           learning curves of a training:  curves RUN [other=RUN] [out=FILE]
 """
 
 
@@ -235,6 +237,7 @@ COMMANDS: dict[str, Callable] = {
     "avoid": _lazy("benchmark.avoid.command", "avoid_command"),
     "predict": _lazy("benchmark.video.predict", "predict_command"),
     "figures": _lazy("benchmark.results.figures", "figures_command"),
+    "curves": _lazy("benchmark.train.curves", "curves_command"),
 }
 
 

@@ -21,7 +21,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 #: The protocol this recipe replaced: raw inputs, PyTorch default init, decay on every
 #: parameter, selection by the total val loss over 256 windows.
-BEFORE = ["model.options.input_norm=false", "model.options.init_std=0.0", "+protocol.optimizer.decay_all=true",
+BEFORE = ["+model.options.input_norm=false", "+model.options.init_std=0.0", "+protocol.optimizer.decay_all=true",
           "protocol.monitor.metric=val/loss", "protocol.monitor.mode=min", "protocol.limit_val_batches=8"]
 #: Variant name -> overrides on top of protocol=cpu. Each adds one change to a previous one.
 VARIANTS: dict[str, list[str]] = {
@@ -33,9 +33,12 @@ VARIANTS: dict[str, list[str]] = {
     "recipe": [],                                     # protocol=cpu as committed
     "recipe_joint0.1": ["protocol.loss_weights.joint=0.1"],
     "recipe_lr1e-3": ["protocol.optimizer.lr=1e-3"],
-    "recipe_2x": ["protocol.max_epochs=24"],
+    "recipe_4x": ["protocol.max_epochs=24"],
+    "recipe_col5": ["protocol.loss_weights.col=5.0"],
+    "recipe_col5_lr1e-3": ["protocol.loss_weights.col=5.0", "protocol.optimizer.lr=1e-3"],
+    "recipe_col5_lr1e-3_2x": ["protocol.loss_weights.col=5.0", "protocol.optimizer.lr=1e-3", "protocol.max_epochs=12"],
 }
-CNN_ONLY = {"model.options.init_std=0.0"}  # Time2Col has no transformer init option
+CNN_ONLY = {"+model.options.init_std=0.0"}  # Time2Col has no transformer init option
 
 
 def overrides_for(variant: str, model: str, views: str | None) -> list[str]:
@@ -63,6 +66,23 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     return summary
 
 
+def input_stats(data: Path, *, windows: int = 600, seed: int = 0) -> dict[str, tuple[float, float]]:
+    """Mean and std (float64) of RGB in [0, 1] and depth in metres over random training windows:
+    the source of ``baselines.common.INPUT_STATS``."""
+    import numpy as np
+
+    from benchmark.data.format import DEPTH_SCALE, open_dataset
+    from benchmark.data.splits import split_for_dataset
+
+    dataset = open_dataset(data)
+    train = set(split_for_dataset(dataset).subset("train"))
+    rows = np.flatnonzero(dataset.windows["sequence_id"].isin(train).to_numpy())
+    pick = np.sort(np.random.default_rng(seed).choice(rows, min(windows, len(rows)), replace=False))
+    rgb = np.asarray(dataset.rgb[pick]).reshape(-1, 3).astype(np.float64) / 255.0
+    depth = np.asarray(dataset.depth[pick]).astype(np.float64) / DEPTH_SCALE
+    return {"rgb": (float(rgb.mean()), float(rgb.std())), "depth": (float(depth.mean()), float(depth.std()))}
+
+
 def table(out: Path) -> str:
     rows = ["| model | views | variant | best epoch | val col AUROC | val Col | val F1@4 | still improving | train s |",
             "|---|---|---|---|---|---|---|---|---|"]
@@ -84,12 +104,15 @@ def main() -> None:
     parser.add_argument("--runs", type=Path, default=Path("runs-recipe"))
     parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu/recipe"))
     parser.add_argument("--table", action="store_true", help="print the summaries as a Markdown table")
+    parser.add_argument("--stats", type=Path, metavar="DATASET", help="print input statistics of a dataset folder")
     args = parser.parse_args()
     unknown = [v for v in args.variants if v not in VARIANTS]
     if unknown:
         parser.error(f"unknown variant {unknown[0]!r}; valid: {', '.join(VARIANTS)}")
     for variant in args.variants:
         train_variant(variant, model=args.model, views=args.views, runs=args.runs, out=args.out)
+    if args.stats:
+        print(json.dumps(input_stats(args.stats)))
     if args.table:
         print(table(args.out))
 

@@ -46,11 +46,12 @@ def kl_terms(target: np.ndarray, pred: np.ndarray, valid: np.ndarray) -> KLTerms
         )
     if valid.shape != target.shape[:3]:
         raise BenchmarkError(f"heatmap valid mask must be {target.shape[:3]} ([N, V, T]); got {valid.shape}")
-    y = target.astype(np.float64, copy=False)
-    y_hat = pred.astype(np.float64, copy=False)
-    per_map = (y * np.log(KL_EPS + y / (y_hat + KL_EPS))).sum(axis=(3, 4))
-    counted = valid.astype(bool) & (y.sum(axis=(3, 4)) > 0)
-    return KLTerms(
-        sum=np.where(counted, per_map, 0.0).sum(axis=(1, 2)),
-        count=counted.sum(axis=(1, 2)).astype(np.int64),
-    )
+    # Only counted maps are scored (most windows are negative and have none): the same sums,
+    # computed on a fraction of the pixels.
+    counted = valid.astype(bool) & (target.sum(axis=(3, 4), dtype=np.float64) > 0)
+    per_map = np.zeros(counted.shape, dtype=np.float64)
+    if counted.any():
+        y = target[counted].astype(np.float64, copy=False)
+        y_hat = pred[counted].astype(np.float64, copy=False)
+        per_map[counted] = (y * np.log(KL_EPS + y / (y_hat + KL_EPS))).sum(axis=(1, 2))
+    return KLTerms(sum=per_map.sum(axis=(1, 2)), count=counted.sum(axis=(1, 2)).astype(np.int64))

@@ -25,6 +25,35 @@ PANELS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
 RECENT_FRACTION = 0.25
 
 
+#: ``trainer.logger`` choices. ``csv`` (the default) is what the curves, the convergence summary and
+#: ``copilot-bench curves`` read; ``tensorboard`` writes TensorBoard event files beside the CSV.
+LOGGERS = ("csv", "tensorboard", "none")
+LOG_DIR = "logs"
+
+
+def make_logger(name: str, train_dir: Path) -> Any:
+    """The Lightning logger(s) for ``trainer.logger``; ``none`` records no curves at all."""
+    from lightning.pytorch.loggers import CSVLogger
+
+    from benchmark.errors import BenchmarkError, unknown_name
+
+    if name not in LOGGERS:
+        raise unknown_name("trainer.logger", name, LOGGERS)
+    if name == "none":
+        return False
+    csv = CSVLogger(train_dir, name=LOG_DIR)
+    if name == "csv":
+        return csv
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        raise BenchmarkError("trainer.logger=tensorboard needs the tensorboard package: "
+                             "pip install -c constraints.txt -e '.[tensorboard]'") from None
+    from lightning.pytorch.loggers import TensorBoardLogger
+
+    return [csv, TensorBoardLogger(train_dir, name=f"{LOG_DIR}_tensorboard")]
+
+
 def read_epochs(log_root: Path) -> pd.DataFrame:
     """One row per epoch (index = epoch) of every ``metrics.csv`` under ``log_root``; rows of a
     resumed training's later log versions replace the earlier ones."""
@@ -101,3 +130,40 @@ def draw_curves(epochs: pd.DataFrame, path: Path, *, title: str,
     plt.close(fig)
     atomic_write_bytes(path, buffer.getvalue())
     return path
+
+
+def training_folder(path: Path) -> Path:
+    """A training folder from itself, one of its split folders, or its ``model.pt``."""
+    from benchmark.errors import BenchmarkError
+
+    for candidate in (path, path.parent, path.parent.parent):
+        if (candidate / LOG_DIR).is_dir() or (candidate / "train.json").is_file():
+            return candidate
+    raise BenchmarkError(f"{path} is not a training folder: expected {LOG_DIR}/ or train.json in it or above it")
+
+
+def curves_command(cfg: Any) -> None:
+    """``copilot-bench curves RUN [other=RUN] [out=FILE]``: one training's curves, or two overlaid."""
+    from benchmark.errors import BenchmarkError
+
+    if not cfg.checkpoint:
+        raise BenchmarkError("curves needs a training folder: copilot-bench curves RUN [other=RUN] [out=FILE]")
+    runs = [training_folder(Path(str(cfg.checkpoint)))]
+    if cfg.other:
+        runs.append(training_folder(Path(str(cfg.other))))
+    frames = {}
+    for run in runs:
+        epochs = read_epochs(run / LOG_DIR)
+        if epochs.empty:
+            raise BenchmarkError(f"{run} has no per-epoch log ({LOG_DIR}/version_*/metrics.csv); "
+                                 "was it trained with trainer.logger=none?")
+        frames[_unique_label(run, frames)] = epochs
+    out = Path(str(cfg.out)) if cfg.out else Path("curves.png")
+    first, *rest = frames
+    path = draw_curves(frames[first], out, title=first, others={k: frames[k] for k in rest})
+    print(path)
+
+
+def _unique_label(run: Path, taken: dict[str, Any]) -> str:
+    label = run.name
+    return label if label not in taken else f"{run.parent.name}/{label}"

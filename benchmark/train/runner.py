@@ -205,7 +205,8 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
 
     import lightning as L
     from lightning.pytorch.callbacks import ModelCheckpoint
-    from lightning.pytorch.loggers import CSVLogger
+
+    from benchmark.train.curves import make_logger
 
     # Lightning's banners (GPU/TPU availability, tips) drown the progress bar on CPU runs.
     for name in ("lightning.pytorch", "lightning.fabric", "lightning"):
@@ -244,7 +245,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
             devices=cfg.trainer.devices, num_nodes=int(cfg.trainer.num_nodes), strategy=cfg.trainer.strategy,
             precision=cfg.trainer.precision, deterministic=bool(cfg.trainer.deterministic),
             log_every_n_steps=int(cfg.trainer.log_every_n_steps), callbacks=[checkpoint],
-            logger=CSVLogger(paths.train_dir, name="logs"), default_root_dir=paths.train_dir,
+            logger=make_logger(str(cfg.trainer.get("logger", "csv")), paths.train_dir), default_root_dir=paths.train_dir,
             enable_model_summary=False, num_sanity_val_steps=0,
         )
         trainer.fit(module, train_loader, val_loader, ckpt_path=str(resume_from) if resume_from else None)

@@ -9,3 +9,7 @@ strategy: auto
 precision: 32-true
 deterministic: false
 log_every_n_steps: 10
+# csv (per-epoch curves in <training>/logs, read by curves.png, the convergence summary and
+# `copilot-bench curves`) | tensorboard (also TensorBoard files in <training>/logs_tensorboard;
+# needs the `tensorboard` extra) | none (no curves).
+logger: csv

@@ -1,0 +1,93 @@
+"""Evaluation speed against training speed, in ONE process on the real loader (issue targets:
+evaluation at least 3x training's windows per second).
+
+For one adapter (random weights at the protocol's size; speed does not depend on the weights):
+training windows/s (loader + forward + backward + AdamW step, the protocol's batch size), and
+``runner.predict`` windows/s on the same number of test windows at the evaluation batch size
+(loader, forward, map softmax, KL terms and the float16 maps file), plus where predict's time
+goes. Repeats alternate the two and the median is reported.
+
+    .venv/bin/python scripts/bench_eval.py --model copilot_4d_stv_full --windows 256 --repeats 3
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import torch  # noqa: E402
+from torch.utils.data import DataLoader, Subset  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default="copilot_4d_stv_full")
+    parser.add_argument("--views", default=None)
+    parser.add_argument("--data", default="synth_small")
+    parser.add_argument("--windows", type=int, default=256)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+
+    from hydra import compose, initialize_config_module
+
+    from benchmark.train.losses import collision_loss
+    from benchmark.train.runner import _windows, build_adapter_for, predict, prepare_data
+
+    overrides = [f"model={args.model}", f"data={args.data}", *([f"model.views={args.views}"] if args.views else [])]
+    with initialize_config_module("benchmark.conf", version_base="1.3"):
+        cfg = compose("config", overrides=overrides)
+    context = prepare_data(cfg)
+    torch.manual_seed(0)
+    adapter = build_adapter_for(cfg)
+    train = Subset(_windows(context, "train", adapter, cfg), range(args.windows))
+    test = Subset(_windows(context, "test_unseen_scenes", adapter, cfg), range(args.windows))
+    optimizer = torch.optim.AdamW(adapter.parameters(), lr=1e-4)
+    batch, eval_batch = int(cfg.protocol.batch_size), int(cfg.protocol.eval_batch_size)
+
+    def train_rate() -> float:
+        adapter.train()
+        started = time.perf_counter()
+        for item in DataLoader(train, batch_size=batch, shuffle=True, generator=torch.Generator().manual_seed(0)):
+            loss = collision_loss(adapter(item["frames"]), item).total
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        return args.windows / (time.perf_counter() - started)
+
+    def eval_rate() -> float:
+        with tempfile.TemporaryDirectory() as tmp:
+            loader = DataLoader(test, batch_size=eval_batch)
+            started = time.perf_counter()
+            predict(adapter, loader, maps_path=Path(tmp) / "maps.npy" if adapter.predicts_map else None)
+            return args.windows / (time.perf_counter() - started)
+
+    def forward_rate() -> float:
+        frames = [test[i]["frames"] for i in range(eval_batch)]
+        x = torch.stack(frames)
+        adapter.eval()
+        with torch.no_grad():
+            adapter(x)
+            started = time.perf_counter()
+            for _ in range(max(1, args.windows // eval_batch // 2)):
+                adapter(x)
+        return eval_batch * max(1, args.windows // eval_batch // 2) / (time.perf_counter() - started)
+
+    rates: dict[str, list[float]] = {"train": [], "evaluate": [], "forward": []}
+    for _ in range(args.repeats):
+        rates["train"].append(train_rate())
+        rates["evaluate"].append(eval_rate())
+        rates["forward"].append(forward_rate())
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    print(f"{args.model} ({cfg.protocol.name}, {args.windows} windows, torch threads {torch.get_num_threads()}):")
+    print(f"  training   {med['train']:7.1f} windows/s (batch {batch})")
+    print(f"  evaluation {med['evaluate']:7.1f} windows/s (batch {eval_batch}) = {med['evaluate'] / med['train']:.2f}x training")
+    print(f"  forward    {med['forward']:7.1f} windows/s (no loader, no maps) = {med['forward'] / med['train']:.2f}x training")
+
+
+if __name__ == "__main__":
+    main()
