@@ -78,3 +78,14 @@ def read_json(path: Path, *, what: str = "file") -> Any:
         raise BenchmarkError(f"{what} missing: {path}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise BenchmarkError(f"corrupt {what} {path}: {exc}") from None
+
+
+def sha256_file(path: Path, *, chunk: int = 1 << 20) -> str:
+    """Hex sha256 of a file's bytes, read in chunks."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(chunk):
+            digest.update(block)
+    return digest.hexdigest()

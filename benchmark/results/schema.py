@@ -106,6 +106,9 @@ class ResultRecord:
     timing: Timing
     #: Optional training summary from the runner (best epoch, losses, ...); not used by tables.
     training: dict[str, Any] = field(default_factory=dict)
+    #: Files behind the numbers, relative to the result file, with their sha256
+    #: (``{"predictions": {"file", "sha256"}, "model": {...}}``); ``tables`` publishes them beside it.
+    artifacts: dict[str, Any] = field(default_factory=dict)
     #: Where the record was read from (not serialised); names the file in table errors.
     source: str = field(default="<memory>", compare=False)
 

@@ -157,12 +157,36 @@ def publish_results(result_files: Sequence[Path], leaderboard_root: Path) -> lis
     return [_publish(r, leaderboard_root) for r in records]
 
 
+#: Published name of each artifact beside ``<row-key>__<split>.json`` (the model is per training,
+#: so both splits of a row share one file).
+ARTIFACT_NAMES = {"predictions": "{row}__{split}.predictions.parquet", "model": "{row}.model.pt"}
+
+
 def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:
     source = Path(record.source)
-    target = leaderboard_root / record.data.name / record.protocol / "results" / f"{RowKey.of(record).text}__{record.split.name}.json"
+    row = RowKey.of(record).text
+    folder = leaderboard_root / record.data.name / record.protocol / "results"
+    target = folder / f"{row}__{record.split.name}.json"
     if target.resolve() != source.resolve():
+        for kind, artifact in record.artifacts.items():
+            published = folder / ARTIFACT_NAMES[kind].format(row=row, split=record.split.name)
+            _publish_artifact(source.parent / artifact["file"], published, artifact["sha256"], record)
         atomic_write_bytes(target, source.read_bytes())
     return target
+
+
+def _publish_artifact(file: Path, target: Path, sha256: str, record: ResultRecord) -> None:
+    """Copy a run's predictions or weights beside its published result, refusing a file whose
+    bytes no longer match the hash its result recorded (a table must not point at other numbers)."""
+    from benchmark.atomic import sha256_file
+
+    if not file.is_file():
+        raise BenchmarkError(f"{record.source} lists {file} as an artifact, but it is missing")
+    actual = sha256_file(file)
+    if actual != sha256:
+        raise BenchmarkError(f"{file} has sha256 {actual[:12]}…, but {record.source} recorded {sha256[:12]}…; "
+                             "it was changed after evaluation")
+    atomic_write_bytes(target, file.read_bytes())
 
 
 def _load(result_files: Sequence[Path]) -> list[ResultRecord]:

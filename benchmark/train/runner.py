@@ -272,6 +272,16 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     return adapter, record
 
 
+def artifact_hashes(eval_dir: Path) -> dict[str, dict[str, str]]:
+    """The predictions and weights behind a result, by path relative to it and sha256."""
+    from benchmark.atomic import sha256_file
+    from benchmark.results.scoring import PREDICTIONS_FILE
+    from benchmark.train.checkpoint import CHECKPOINT_NAME
+
+    files = {"predictions": PREDICTIONS_FILE, "model": f"../{CHECKPOINT_NAME}"}
+    return {k: {"file": f, "sha256": sha256_file(eval_dir / f)} for k, f in files.items() if (eval_dir / f).is_file()}
+
+
 def _epoch_value(epochs: pd.DataFrame, epoch: int, column: str) -> float | None:
     """One epoch's logged value (None when that epoch or column was not logged)."""
     if column not in epochs or epoch not in epochs.index or pd.isna(epochs.at[epoch, column]):
@@ -363,6 +373,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
                    "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
         "training": {k: train_record.get(k)
                      for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence")},
+        "artifacts": artifact_hashes(eval_dir),
     }
     write_result(validate_result(result, source=str(paths.result)), paths.result)
     return eval_dir

@@ -94,3 +94,40 @@ def test_publish_avoidance_names_a_result_outside_the_run_layout(tmp_path):
                                              "<data>/<protocol>/<run>/<split>/avoidance.json"):
         publish_avoidance(tmp_path / "runs", tmp_path / "leaderboards")
     assert publish_avoidance(tmp_path / "no-runs", tmp_path / "leaderboards") == []
+
+
+def _with_artifacts(folder, predictions=b"parquet bytes", model=b"weights"):
+    from benchmark.atomic import sha256_file
+
+    (folder / "predictions.parquet").write_bytes(predictions)
+    (folder.parent / "model.pt").write_bytes(model)
+    result = json.loads((folder / "result.json").read_text())
+    result["artifacts"] = {"predictions": {"file": "predictions.parquet", "sha256": sha256_file(folder / "predictions.parquet")},
+                           "model": {"file": "../model.pt", "sha256": sha256_file(folder.parent / "model.pt")}}
+    (folder / "result.json").write_text(json.dumps(result))
+    return folder
+
+
+def test_published_results_carry_their_predictions_and_weights(tmp_path):
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    run = "copilot_4d_stv_full-all-rgb-map-tiny-seed0"
+    for split in ("unseen_motions", "unseen_scenes"):
+        _with_artifacts(_run(runs, run, split=split), predictions=split.encode())
+    publish_results(sorted(runs.rglob("result.json")), boards)
+    folder = boards / "synth-tiny" / "cpu" / "results"
+    row = "copilot_4d_stv_full-all-rgb-map"
+    assert (folder / f"{row}__unseen_scenes.predictions.parquet").read_bytes() == b"unseen_scenes"
+    assert (folder / f"{row}__unseen_motions.predictions.parquet").read_bytes() == b"unseen_motions"
+    assert (folder / f"{row}.model.pt").read_bytes() == b"weights"
+
+
+def test_an_artifact_changed_after_evaluation_is_refused(tmp_path):
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    folder = _with_artifacts(_run(runs, "copilot_4d_stv_full-all-rgb-map-tiny-seed0"))
+    (folder / "predictions.parquet").write_bytes(b"edited")
+    with pytest.raises(BenchmarkError, match=r"predictions.parquet has sha256 .* recorded .* changed after evaluation"):
+        publish_results([folder / "result.json"], boards)
+    (folder / "predictions.parquet").unlink()
+    with pytest.raises(BenchmarkError, match=r"lists .*predictions.parquet as an artifact, but it is missing"):
+        publish_results([folder / "result.json"], boards)
+    assert not (boards / "synth-tiny" / "cpu" / "results").exists()

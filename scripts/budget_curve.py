@@ -1,0 +1,111 @@
+"""How far the CPU numbers are from convergence: test Col and col AUROC against training budget.
+
+Each point is a full ``copilot-bench run`` under ``protocol=cpu`` with ``max_epochs`` scaled
+(1x = the protocol's 6 epochs of 100 batches = 4,800 training windows), in its own runs root
+(``--runs/<k>x``) so the committed protocol's runs are untouched; finished points are reused, so
+an interrupted campaign continues. The 1x point can be the leaderboard's own run (``--base-runs``).
+Selection stays on val (the protocol's monitor); the test numbers are only reported.
+
+    .venv/bin/python scripts/budget_curve.py --model copilot_4d_stv_full --factors 1 2 4
+    .venv/bin/python scripts/budget_curve.py --plot      # draw every point found
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from benchmark.cli import main as cli
+
+SPLIT = "unseen_scenes"
+LABELS = {"copilot_4d_stv_full": "COPILOT 4D STV full (all views)", "time2col": "Time2Col (root)"}
+VIEWS = {"copilot_4d_stv_full": "all", "time2col": "root"}
+
+
+def run_point(model: str, factor: float, *, runs: Path, base_runs: Path | None, epochs: int) -> None:
+    root = base_runs if (factor == 1 and base_runs) else runs / f"{factor:g}x"
+    cli(["run", f"model={model}", f"model.views={VIEWS[model]}", f"split={SPLIT}", "protocol=cpu",
+         f"protocol.max_epochs={round(epochs * factor)}" if not (factor == 1 and base_runs) else "protocol=cpu",
+         f"paths.runs={root}"])
+
+
+def points(runs: Path, base_runs: Path | None) -> list[dict]:
+    found = []
+    roots = [*(sorted(runs.glob("*x")) if runs.exists() else []), *([base_runs] if base_runs else [])]
+    for root in roots:
+        for result in sorted(root.rglob(f"{SPLIT}/result.json")):
+            r = json.loads(result.read_text())
+            if r["model"]["name"] not in LABELS or r["model"]["views"] != VIEWS[r["model"]["name"]] or not r["model"]["map"] \
+                    or r["model"]["modality"] != "rgb":
+                continue
+            m = r["metrics"]
+            found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * 100 * 8,
+                          "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
+    return sorted(found, key=lambda p: (p["model"], p["windows"]))
+
+
+def plot(found: list[dict], out: Path) -> None:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from benchmark.atomic import atomic_write_bytes
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
+        scale = 100 if key == "col" else 1
+        for model, label in LABELS.items():
+            pts = [p for p in found if p["model"] == model]
+            if not pts:
+                continue
+            x = [p["windows"] for p in pts]
+            y = [p[key]["value"] * scale for p in pts]
+            err = [[(p[key]["value"] - p[key]["ci_low"]) * scale for p in pts],
+                   [(p[key]["ci_high"] - p[key]["value"]) * scale for p in pts]]
+            ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=label)
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("training windows seen (1x = protocol cpu, 4,800)")
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    atomic_write_bytes(out, buffer.getvalue())
+
+
+def table(found: list[dict]) -> str:
+    rows = ["| model | training windows | Col (%) [95 % CI] | col AUROC [95 % CI] | train s |", "|---|---|---|---|---|"]
+    for p in found:
+        c, a = p["col"], p["auroc"]
+        rows.append(f"| {LABELS[p['model']]} | {p['windows']:,} | {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, "
+                    f"{100 * c['ci_high']:.1f}] | {a['value']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}] | {p['train_s']:.0f} |")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", choices=sorted(LABELS))
+    parser.add_argument("--factors", type=float, nargs="*", default=[])
+    parser.add_argument("--epochs", type=int, default=6, help="the protocol's max_epochs (the 1x point)")
+    parser.add_argument("--runs", type=Path, default=Path("runs-budget"))
+    parser.add_argument("--base-runs", type=Path, default=Path("runs"), help="runs root of the 1x point")
+    parser.add_argument("--plot", action="store_true")
+    parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu"))
+    args = parser.parse_args()
+    for factor in args.factors:
+        run_point(args.model, factor, runs=args.runs, base_runs=args.base_runs, epochs=args.epochs)
+    if args.plot:
+        found = points(args.runs, args.base_runs)
+        plot(found, args.out / "budget_curve.png")
+        (args.out / "budget_curve.md").write_text("# Budget curve (synth_small, protocol cpu, unseen scenes)\n\n"
+                                                   "Made by `scripts/budget_curve.py`.\n\n" + table(found) + "\n")
+        print(table(found))
+
+
+if __name__ == "__main__":
+    main()
