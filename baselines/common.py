@@ -54,9 +54,9 @@ class TransformerSize:
     attention: str = "sdpa"
     #: Standardise the input per channel with ``INPUT_STATS`` (False: raw [0, 1] RGB / metres).
     input_norm: bool = True
-    #: Std of the truncated-normal init of linear layers and embeddings (TimeSformer's 0.02);
-    #: 0 keeps PyTorch's default initialisation.
-    init_std: float = 0.02
+    #: Std of a truncated-normal init of the linear layers (TimeSformer's is 0.02); 0 keeps
+    #: PyTorch's default initialisation, which did as well on val (docs/protocol.md).
+    init_std: float = 0.0
 
 
 #: "cpu" is chosen from the profile in docs/adapters.md; "paper" is the paper's backbone.

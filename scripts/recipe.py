@@ -19,31 +19,50 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-#: The protocol this recipe replaced: raw inputs, PyTorch default init, decay on every
-#: parameter, selection by the total val loss over 256 windows.
-BEFORE = ["+model.options.input_norm=false", "+model.options.init_std=0.0", "+protocol.optimizer.decay_all=true",
-          "protocol.monitor.metric=val/loss", "protocol.monitor.mode=min", "protocol.limit_val_batches=8"]
-#: Variant name -> overrides on top of protocol=cpu. Each adds one change to a previous one.
-VARIANTS: dict[str, list[str]] = {
-    "before": BEFORE,
-    "norm": [o for o in BEFORE if "input_norm" not in o],
-    "norm_init": [o for o in BEFORE if "input_norm" not in o and "init_std" not in o],
-    "norm_init_nodecay": ["protocol.monitor.metric=val/loss", "protocol.monitor.mode=min",
-                          "protocol.limit_val_batches=8"],
-    "recipe": [],                                     # protocol=cpu as committed
-    "recipe_joint0.1": ["protocol.loss_weights.joint=0.1"],
-    "recipe_lr1e-3": ["protocol.optimizer.lr=1e-3"],
-    "recipe_4x": ["protocol.max_epochs=24"],
-    "recipe_col5": ["protocol.loss_weights.col=5.0"],
-    "recipe_col5_lr1e-3": ["protocol.loss_weights.col=5.0", "protocol.optimizer.lr=1e-3"],
-    "recipe_col5_lr1e-3_2x": ["protocol.loss_weights.col=5.0", "protocol.optimizer.lr=1e-3", "protocol.max_epochs=12"],
+#: Every lever a variant sets, spelled out in full, so a variant names the same training whatever
+#: the committed defaults are. ``OLD`` is the protocol before this recipe: raw inputs, PyTorch's
+#: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
+OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
+       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6}
+#: Variant name -> the levers it changes from OLD; each row adds one change to one above it.
+VARIANTS: dict[str, dict] = {
+    "before": {},
+    "norm": {"input_norm": True},
+    "norm_init": {"input_norm": True, "init_std": 0.02},
+    "norm_init_nodecay": {"input_norm": True, "init_std": 0.02, "decay_all": False},
+    "recipe": {"input_norm": True, "init_std": 0.02, "decay_all": False, "monitor": "val/col", "val_batches": 1.0},
 }
-CNN_ONLY = {"+model.options.init_std=0.0"}  # Time2Col has no transformer init option
+_R = VARIANTS["recipe"]
+VARIANTS.update({
+    "recipe_joint0.1": {**_R, "joint": 0.1},
+    "recipe_lr1e-3": {**_R, "lr": 1e-3},
+    "recipe_4x": {**_R, "epochs": 24},
+    "recipe_col5": {**_R, "col": 5.0},
+    "recipe_col5_lr1e-3": {**_R, "col": 5.0, "lr": 1e-3},
+    # The init and decay changes taken back out again, to see whether each earns its place.
+    "recipe_col5_lr1e-3_noinit": {**_R, "col": 5.0, "lr": 1e-3, "init_std": 0.0},
+    "recipe_col5_lr1e-3_decayall": {**_R, "col": 5.0, "lr": 1e-3, "decay_all": True},
+    # The committed protocol=cpu: what survived (input_norm, full-val selection on val/col, col 5, lr 1e-3).
+    "final": {**_R, "col": 5.0, "lr": 1e-3, "init_std": 0.0, "decay_all": True},
+    "final_nonorm": {**_R, "col": 5.0, "lr": 1e-3, "init_std": 0.0, "decay_all": True, "input_norm": False},
+})
+
+
+def lever_overrides(levers: dict, model: str) -> list[str]:
+    """Hydra overrides that set every lever (Time2Col has no transformer init option)."""
+    v = {**OLD, **levers}
+    out = [f"+model.options.input_norm={str(v['input_norm']).lower()}",
+           f"+protocol.optimizer.decay_all={str(v['decay_all']).lower()}",
+           f"protocol.monitor.metric={v['monitor']}", "protocol.monitor.mode=min",
+           f"protocol.limit_val_batches={v['val_batches']}", f"protocol.loss_weights.col={v['col']}",
+           f"protocol.loss_weights.joint={v['joint']}", f"protocol.optimizer.lr={v['lr']}",
+           f"protocol.max_epochs={v['epochs']}"]
+    return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 
 def overrides_for(variant: str, model: str, views: str | None) -> list[str]:
-    extra = [o for o in VARIANTS[variant] if not (model == "time2col" and o in CNN_ONLY)]
-    return [f"model={model}", *( [f"model.views={views}"] if views else []), "protocol=cpu", *extra]
+    return [f"model={model}", *([f"model.views={views}"] if views else []), "protocol=cpu",
+            *lever_overrides(VARIANTS[variant], model)]
 
 
 def train_variant(variant: str, *, model: str, views: str | None, runs: Path, out: Path) -> dict:
@@ -57,7 +76,7 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     context = prepare_data(cfg)
     started = time.perf_counter()
     _, record = train_or_reuse(cfg, run_paths(cfg), context)
-    summary = {"variant": variant, "model": model, "views": views, "overrides": VARIANTS[variant],
+    summary = {"variant": variant, "model": model, "views": views, "levers": {**OLD, **VARIANTS[variant]},
                "train_wall_s": record.get("train_wall_s"), "wall_s_this_call": round(time.perf_counter() - started, 1),
                "convergence": record.get("convergence"), "best_epoch": record.get("best_epoch")}
     out.mkdir(parents=True, exist_ok=True)

@@ -103,7 +103,7 @@ class CollisionModule(L.LightningModule):
     def configure_optimizers(self) -> Any:
         opt = self.optimizer_cfg
         params = parameter_groups(self.adapter, weight_decay=float(opt.get("weight_decay", 0.0)),
-                                  decay_all=bool(opt.get("decay_all", False)))
+                                  decay_all=bool(opt.get("decay_all", True)))
         if opt["name"] == "sgd":
             optimizer = torch.optim.SGD(params, lr=opt["lr"], momentum=opt.get("momentum", 0.0))
         else:
@@ -127,9 +127,9 @@ def _sequence_code(sequence_id: str) -> int:
 
 
 def parameter_groups(module: nn.Module, *, weight_decay: float, decay_all: bool = False) -> list[dict[str, Any]]:
-    """Weight decay on weight matrices and kernels only: decaying biases, norm scales and position
-    embeddings pulls them towards 0 for no regularising gain (ViT/TimeSformer practice).
-    ``decay_all`` restores one group with decay on everything (the protocol before this recipe)."""
+    """``decay_all`` (the protocols' default, ``optimizer.decay_all``): one group, decay on every
+    parameter. Otherwise decay on weight matrices and kernels only, as ViT/TimeSformer train (biases,
+    norm scales and position embeddings kept out); on val the two did equally well (docs/protocol.md)."""
     trainable = [(n, p) for n, p in module.named_parameters() if p.requires_grad]
     if decay_all:
         return [{"params": [p for _, p in trainable], "weight_decay": weight_decay}]

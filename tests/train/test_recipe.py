@@ -44,11 +44,11 @@ def test_input_norm_changes_the_output_and_can_be_switched_off(name):
 
 def test_transformer_init_is_truncated_normal_with_zero_biases():
     torch.manual_seed(0)
-    model = build_adapter("copilot_3d_st", views="root", map=False, image_size=64, size="cpu")
+    model = build_adapter("copilot_3d_st", views="root", map=False, image_size=64, size="cpu", init_std=0.02)
     weight = model.blocks[0].mlp[0].weight
     assert weight.abs().max() <= 0.04 + 1e-6 and abs(weight.std().item() - 0.0176) < 0.003
     assert torch.all(model.blocks[0].mlp[0].bias == 0)
-    default = build_adapter("copilot_3d_st", views="root", map=False, image_size=64, size="cpu", init_std=0.0)
+    default = build_adapter("copilot_3d_st", views="root", map=False, image_size=64, size="cpu")
     assert default.blocks[0].mlp[0].weight.abs().max() > 0.04  # PyTorch's kaiming-uniform range is wider
 
 

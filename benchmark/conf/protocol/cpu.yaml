@@ -1,8 +1,9 @@
 # The default protocol: sized so that every training behind Tables 1 and 2 on synth_small
 # (8 trainings, each evaluated on both splits) fits in about 90 minutes on a 2-core CPU.
 # Each epoch draws 100 random batches of the training subset (800 windows), so a training
-# sees 4,800 windows (about 1.1 passes over synth_small's 4,392 training windows); model
-# selection uses the val loss on 256 val windows after every epoch.
+# sees 4,800 windows (about 1.1 passes over synth_small's 4,392 training windows); after every
+# epoch the whole val subset is scored (loss terms, col AUROC, Col, F1@4) for selection and curves.
+# Inputs are standardised inside the adapters (baselines.common.INPUT_STATS).
 # fp32 eager (bf16 autocast is far slower on CPUs without AMX).
 name: cpu
 size: cpu
@@ -14,7 +15,10 @@ limit_train_batches: 100
 limit_val_batches: 1.0
 heatmap_sigma: 2.0
 num_workers: 0
-optimizer: {name: adamw, lr: 5.0e-4, weight_decay: 0.05, momentum: 0.0}
+optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 0.05, momentum: 0.0}
 scheduler: {name: cosine, milestones: [], gamma: 1.0, warmup_fraction: 0.05}
-loss_weights: {col: 1.0, joint: 1.0, map: 1.0}
+# The col term weighs 5x: the map KL (~3-6) and the joint sum (10 BCEs) otherwise dominate the
+# backbone's gradient. Model selection: the col BCE over the whole val subset (626 windows).
+# Measured one change at a time on val: docs/protocol.md, scripts/recipe.py.
+loss_weights: {col: 5.0, joint: 1.0, map: 1.0}
 monitor: {metric: val/col, mode: min}
