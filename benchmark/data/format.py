@@ -202,7 +202,8 @@ def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dic
             rows.append({**r, "map_start": r["map_start"] + offset})
         offset += sum(r["map_count"] for r in meta["windows"])
         sequences.extend(meta["sequences"])
-        plans.append(meta["plan"])
+        if meta["plan"]["scene_id"] not in {p["scene_id"] for p in plans}:  # a scene may come in several folders
+            plans.append(meta["plan"])
     if not rows:
         raise BenchmarkError(f"generation in {out_dir} produced no windows ({len(scene_dirs)} scenes); "
                              "check the generator config")
