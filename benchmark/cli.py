@@ -165,7 +165,8 @@ def _cmd_import(cfg) -> None:
 
     if not cfg.source or not cfg.name:
         raise BenchmarkError("import-official needs a source folder and name=NAME: import-official DIR name=NAME")
-    print(import_official(Path(cfg.source), resolve_data_root(cfg.paths.data) / str(cfg.name), name=str(cfg.name)))
+    print(import_official(Path(cfg.source), resolve_data_root(cfg.paths.data) / str(cfg.name), name=str(cfg.name),
+                          image_size=int(cfg.protocol.image_size)).path)
 
 
 def _cmd_ls(cfg) -> None:
