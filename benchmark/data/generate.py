@@ -11,7 +11,7 @@ import json
 import multiprocessing as mp
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -147,18 +147,20 @@ def merge_shards(out_dir: Path, *, progress: bool = True) -> Path:
     return out_dir
 
 
-def ensure_dataset(tier: str, data_root: Path, *, workers: int) -> Path:
-    """The tier's dataset folder: generated when missing (saying so), validated when present."""
+def ensure_dataset(tier: str, data_root: Path, *, workers: int, generator: Mapping[str, Any] | None = None) -> Path:
+    """The tier's dataset folder: generated when missing (saying so), validated when present.
+
+    ``generator`` is the composed ``data.generator`` of the command (so ``run data.generator.seed=5``
+    is honoured, never silently replaced by the YAML); None reads the tier's YAML (scripts, tests)."""
     from benchmark.sim.config import SynthConfig
 
-    tier_cfg = load_tier_config(tier)
-    config = SynthConfig.from_dict(tier_cfg["generator"])
+    config = SynthConfig.from_dict(dict(generator) if generator is not None else load_tier_config(tier)["generator"])
     out = Path(data_root) / tier
     if (out / fmt.META_FILE).exists():
         _check_same_generator(fmt.open_dataset(out).meta["generator"], config_to_dict(config),
                               problem=f"dataset {out} was made with a different generator config than "
-                                      f"benchmark/conf/data/{tier}.yaml",
-                              advice="delete it to regenerate")
+                                      f"this command's data.generator (benchmark/conf/data/{tier}.yaml and overrides)",
+                              advice="delete it to regenerate, or set paths.data to another folder")
         return out
     print(f"dataset {tier} not found at {out}: generating it ({config.num_scenes} scenes, {workers} workers)")
     return generate_dataset(config, out, workers=workers)

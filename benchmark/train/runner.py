@@ -131,7 +131,8 @@ def prepare_data(cfg: DictConfig) -> DataContext:
     if cfg.data.get("kind") == "native":       # imported: never generated, carries its own split
         folder = root / str(cfg.data.name)
     else:
-        folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers))
+        folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers),
+                                generator=OmegaConf.to_container(cfg.data.generator, resolve=True))
     dataset = open_dataset(folder)
     split = split_for_dataset(dataset)
     check_split_matches(split, dataset)

@@ -23,8 +23,14 @@ def test_generates_then_validates(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert (out / "dataset.json").stat().st_mtime_ns == stamp
     open_dataset(out, verify=True)
     monkeypatch.setattr(generate, "load_tier_config", lambda name: {"generator": {**GEN, "seed": 4}})
-    with pytest.raises(BenchmarkError, match="different generator config than benchmark/conf/data/synth_micro.yaml"):
+    with pytest.raises(BenchmarkError, match=r"different generator config than this command's data.generator "
+                                             r"\(benchmark/conf/data/synth_micro.yaml and overrides\) \(differs in seed\)"):
         generate.ensure_dataset("synth_micro", tmp_path, workers=1)
+    # The composed config of a command wins over the YAML: the same seed-4 change, passed in.
+    monkeypatch.setattr(generate, "load_tier_config", lambda name: pytest.fail("the YAML must not be re-read"))
+    with pytest.raises(BenchmarkError, match=r"differs in seed"):
+        generate.ensure_dataset("synth_micro", tmp_path, workers=1, generator={**GEN, "seed": 4})
+    assert generate.ensure_dataset("synth_micro", tmp_path, workers=1, generator=dict(GEN)) == out
 
 
 def test_unknown_tier(tmp_path: Path) -> None:

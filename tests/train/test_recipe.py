@@ -160,3 +160,11 @@ def test_curves_command_errors(tmp_path, capsys):
         main(["curves", str(tmp_path)])
     err = capsys.readouterr().err
     assert "no per-epoch log" in err and "trainer.logger=none" in err
+
+
+def test_run_honours_a_generator_override(tmp_path, tiny_data_root, capsys):
+    """`run data.generator.seed=5` reaches the dataset check instead of being replaced by the YAML."""
+    with pytest.raises(SystemExit):
+        main(["run", "model=prior", "data=synth_tiny", "protocol=smoke", f"paths.data={tiny_data_root}",
+              f"paths.runs={tmp_path}", "data.generator.seed=5"])
+    assert "differs in seed" in capsys.readouterr().err
