@@ -69,3 +69,21 @@ def validate_output(
         field="map_logits",
         shape=(batch_size, num_views, num_frames, image_size, image_size),
     )
+
+
+def adapter_label(adapter: object) -> str:
+    """The name errors use for an adapter: its registered ``NAME`` or its class name."""
+    return str(getattr(adapter, "NAME", "") or type(adapter).__name__)
+
+
+def call_adapter(adapter: torch.nn.Module, frames: Tensor) -> AdapterOutput:
+    """Run ``adapter`` on ``frames [B, V, T, C, H, W]`` and check its output against that input.
+
+    Every path that calls an adapter (training, evaluation, ``avoid``, ``predict``) goes through
+    here, so a wrong shape or a NaN is a one-line error naming the adapter, never a silently
+    wrong probability."""
+    out = adapter(frames)
+    b, v, t = frames.shape[:3]
+    validate_output(out, adapter_name=adapter_label(adapter), batch_size=b, num_views=v, num_frames=t,
+                    image_size=frames.shape[-1], expects_map=bool(getattr(adapter, "predicts_map", False)))
+    return out

@@ -48,3 +48,42 @@ def test_each_violation_is_named(field, value, message):
 def test_map_present_when_not_expected():
     with pytest.raises(BenchmarkError, match="'mine': map_logits must be None"):
         validate_output(good(), expects_map=False, **ARGS)
+
+
+class _Broken(torch.nn.Module):
+    """Finite for the first ``good`` calls, then NaN: a fault that a first-batch check misses."""
+
+    NAME = "broken"
+    predicts_map = False
+    views, modality = ("pelvis",), "rgb"
+
+    def __init__(self, good: int = 1) -> None:
+        super().__init__()
+        self.calls, self.good = 0, good
+
+    def forward(self, frames):
+        self.calls += 1
+        b = frames.shape[0]
+        value = 0.0 if self.calls <= self.good else float("nan")
+        return AdapterOutput(col_logit=torch.full((b,), value), joint_logits=torch.zeros(b, 10))
+
+
+def test_call_adapter_checks_every_call_against_its_input():
+    from benchmark.contract import call_adapter
+
+    adapter = _Broken(good=1)
+    frames = torch.zeros(2, 1, 5, 3, 8, 8)
+    assert call_adapter(adapter, frames).col_logit.shape == (2,)
+    with pytest.raises(BenchmarkError, match="adapter 'broken': col_logit contains non-finite values"):
+        call_adapter(adapter, frames)
+
+
+def test_evaluation_refuses_a_nan_in_a_later_batch():
+    from torch.utils.data import DataLoader
+
+    from benchmark.train.runner import predict
+
+    items = [{"frames": torch.zeros(1, 5, 3, 8, 8), "sample_id": f"s{i}", "map": torch.zeros(1, 5, 8, 8),
+              "map_valid": torch.zeros(1, 5, dtype=torch.bool)} for i in range(4)]
+    with pytest.raises(BenchmarkError, match="adapter 'broken': col_logit contains non-finite values"):
+        predict(_Broken(good=1), DataLoader(items, batch_size=2), maps_path=None)

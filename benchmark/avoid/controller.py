@@ -20,6 +20,7 @@ import torch
 from torch import nn
 
 from benchmark.constants import CONTROL_FRAMES, HORIZON, ROOT_VIEW, WINDOW
+from benchmark.contract import call_adapter
 from benchmark.data.format import depth_to_mm
 from benchmark.data.loader import frames_to_input
 from benchmark.errors import BenchmarkError
@@ -114,7 +115,7 @@ class ModelController:
         for old in [s for s in self._cache if s < start]:
             del self._cache[old]
         with torch.no_grad():
-            out = self.adapter(frames.unsqueeze(0))
+            out = call_adapter(self.adapter, frames.unsqueeze(0))
         p = float(torch.sigmoid(out.col_logit[0]))
         self.peak_probability = p if self.peak_probability is None else max(self.peak_probability, p)
         if p < self.threshold:

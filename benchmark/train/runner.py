@@ -298,6 +298,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
     Maps are streamed into a float16 ``.npy`` memmap (written under a temporary name and
     renamed by the caller's atomic step) so evaluation never holds all maps in memory.
     """
+    from benchmark.contract import call_adapter
     from benchmark.metrics import KLTerms, kl_terms
     from benchmark.train.losses import map_probs
 
@@ -312,7 +313,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
     maps = None
     offset = 0
     for batch in tqdm(loader, desc=desc, unit="batch", leave=False):
-        out = adapter(batch["frames"])
+        out = call_adapter(adapter, batch["frames"])
         b = batch["frames"].shape[0]
         ids.extend(batch["sample_id"])
         col_prob[offset:offset + b] = torch.sigmoid(out.col_logit.float()).numpy()

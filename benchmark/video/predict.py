@@ -26,6 +26,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from benchmark.constants import FPS, INPUT_FRAMES, JOINTS, WINDOW
+from benchmark.contract import call_adapter
 from benchmark.data.format import depth_to_mm
 from benchmark.data.loader import frames_to_input
 from benchmark.errors import BenchmarkError
@@ -131,7 +132,7 @@ class _Prediction:
 @torch.no_grad()
 def _run_window(model: RootModel, window: list[torch.Tensor]) -> _Prediction:
     frames = torch.stack([window[i] for i in INPUT_FRAMES])[None, None]
-    out = model.adapter(frames)
+    out = call_adapter(model.adapter, frames)
     heat = None if out.map_logits is None else map_probs(out.map_logits[0, 0, -1]).numpy()
     return _Prediction(col_prob=float(torch.sigmoid(out.col_logit[0])),
                        joint_prob=torch.sigmoid(out.joint_logits[0]).numpy().astype(np.float64), heat=heat)
