@@ -132,7 +132,8 @@ def prepare_data(cfg: DictConfig) -> DataContext:
         folder = root / str(cfg.data.name)
     else:
         folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers),
-                                generator=OmegaConf.to_container(cfg.data.generator, resolve=True))
+                                generator=OmegaConf.to_container(cfg.data.generator, resolve=True)
+                                if cfg.data.get("generator") is not None else None)
     dataset = open_dataset(folder)
     split = split_for_dataset(dataset)
     check_split_matches(split, dataset)
