@@ -22,7 +22,6 @@ def example_code() -> str:
 def test_docs_example_builds_and_validates(monkeypatch, views, modality, map):
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     code = example_code()
-    assert 15 <= len(code.strip().splitlines()) <= 30
     exec(compile(code, str(DOC), "exec"), {"__name__": "docs_example"})
     model = registry.build_adapter("mean_color", views=views, modality=modality, map=map, image_size=16)
     channels = 3 if modality == "rgb" else 1

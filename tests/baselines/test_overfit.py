@@ -1,23 +1,12 @@
-"""A handful of random samples can be memorised: the loss of DESIGN §2 falls clearly."""
+"""A handful of random samples can be memorised: the production loss (DESIGN §2) falls clearly."""
 import pytest
 import torch
-import torch.nn.functional as F
 
 from benchmark.constants import NUM_FRAMES
 from benchmark.registry import build_adapter
+from benchmark.train.losses import collision_loss
 
 S, N = 16, 4
-
-
-def design_loss(out, col, joint, target_map):
-    """KL(map) + BCE(col) + sum_j BCE(joint_j), the joint term only on col = 1 windows."""
-    loss = F.binary_cross_entropy_with_logits(out.col_logit, col)
-    per_joint = F.binary_cross_entropy_with_logits(out.joint_logits, joint, reduction="none").sum(1)
-    loss = loss + (per_joint * col).sum() / col.sum().clamp(min=1)
-    if out.map_logits is not None:
-        log_pred = out.map_logits.flatten(-2).log_softmax(-1)
-        loss = loss + F.kl_div(log_pred, target_map.flatten(-2), reduction="none").sum(-1).mean()
-    return loss
 
 
 @pytest.mark.parametrize("name", ["copilot_4d_stv_full", "copilot_4d_stv_div", "copilot_3d_st", "time2col"])
@@ -34,11 +23,12 @@ def test_overfits_a_few_samples(name):
     yy, xx = torch.meshgrid(torch.arange(S), torch.arange(S), indexing="ij")
     target = torch.exp(-((yy - centre[..., 0, :, :]) ** 2 + (xx - centre[..., 1, :, :]) ** 2) / 8)
     target = target / target.flatten(-2).sum(-1)[..., None, None]
+    batch = {"col": col, "joint": joint, "map": target, "map_valid": torch.ones(N, 2, NUM_FRAMES, dtype=torch.bool)}
     optim = torch.optim.Adam(model.parameters(), lr=3e-3)
     losses = []
     for _ in range(40):
         optim.zero_grad()
-        loss = design_loss(model(frames), col, joint, target)
+        loss = collision_loss(model(frames), batch).total
         loss.backward()
         optim.step()
         losses.append(loss.item())
