@@ -60,9 +60,23 @@ INPUT_FRAMES: Final[tuple[int, ...]] = (0, 5, 11, 17, 23)
 CONTROL_FRAMES: Final[tuple[int, ...]] = (6, 11, 17, 23, 29)
 NUM_FRAMES: Final[int] = len(INPUT_FRAMES)
 
+def _split_configs() -> dict[str, dict[str, str]]:
+    """``benchmark/conf/split/<name>.yaml``: the one record of a split's name, test subset and title."""
+    from importlib import resources
+
+    import yaml
+
+    folder = resources.files("benchmark") / "conf" / "split"
+    entries = (yaml.safe_load(p.read_text()) for p in sorted(folder.iterdir(), key=lambda p: p.name)
+               if p.name.endswith(".yaml"))
+    return {e["name"]: {"subset": e["subset"], "title": e["title"]} for e in entries}
+
+
+_SPLITS = _split_configs()
 #: Split names as the CLI spells them -> the test subset in a split file.
-SPLIT_TEST_SUBSET: Final[dict[str, str]] = {
-    "unseen_motions": "test_unseen_motions",
-    "unseen_scenes": "test_unseen_scenes",
-}
+SPLIT_TEST_SUBSET: Final[dict[str, str]] = {name: e["subset"] for name, e in _SPLITS.items()}
+#: Split names -> the paper's column titles.
+SPLIT_TITLE: Final[dict[str, str]] = {name: e["title"] for name, e in _SPLITS.items()}
+#: Input modalities an adapter can read.
+MODALITIES: Final[tuple[str, ...]] = ("rgb", "depth")
 SUBSETS: Final[tuple[str, ...]] = ("train", "val", "test_unseen_motions", "test_unseen_scenes")

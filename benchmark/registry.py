@@ -13,11 +13,11 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from benchmark.constants import MODALITIES
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.views import canonical_views
 
 ENTRY_POINT_GROUP = "copilot_bench.adapters"
-MODALITIES: tuple[str, ...] = ("rgb", "depth")
 SIZES: tuple[str, ...] = ("tiny", "cpu", "paper")
 CONFIG_KEYS: tuple[str, ...] = ("name", "_target_", "views", "modality", "map", "size", "options")
 _CONF_DIR = Path(__file__).parent / "conf" / "model"

@@ -15,13 +15,12 @@ import pandas as pd
 import torch
 from torch.utils.data import Dataset as TorchDataset
 
-from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
+from benchmark.constants import MODALITIES, NUM_FRAMES, NUM_JOINTS, VIEWS
 from benchmark.data.format import DEPTH_SCALE, Dataset, open_dataset
 from benchmark.data.splits import Split, check_split_matches
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.views import resolve_views
 
-MODALITIES = ("rgb", "depth")
 
 
 def gaussian_matrix(n: int, sigma: float) -> np.ndarray:

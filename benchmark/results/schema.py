@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmark.atomic import write_once_bytes
-from benchmark.constants import SPLIT_TEST_SUBSET, VIEWS
+from benchmark.constants import MODALITIES, SPLIT_TEST_SUBSET, SPLIT_TITLE, VIEWS
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.metrics import MetricValue, metric_names
 
@@ -26,10 +26,7 @@ SCHEMA_VERSION = 1
 RESULT_FILE = "result.json"
 STATUSES: tuple[str, ...] = ("complete",)
 SPLITS: tuple[str, ...] = tuple(SPLIT_TEST_SUBSET)
-#: Display names of the splits, as the paper's table headers write them.
-SPLIT_TITLE: dict[str, str] = {"unseen_motions": "Unseen Motions", "unseen_scenes": "Unseen Motions & Scenes"}
 VIEW_SETS: tuple[str, ...] = ("root", "all")
-MODALITIES: tuple[str, ...] = ("rgb", "depth")
 #: Metrics whose value is not a fraction.
 RAW_METRICS: frozenset[str] = frozenset({"kl"})
 
