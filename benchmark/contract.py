@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from benchmark.constants import NUM_JOINTS
@@ -87,3 +88,17 @@ def call_adapter(adapter: torch.nn.Module, frames: Tensor) -> AdapterOutput:
     validate_output(out, adapter_name=adapter_label(adapter), batch_size=b, num_views=v, num_frames=t,
                     image_size=frames.shape[-1], expects_map=bool(getattr(adapter, "predicts_map", False)))
     return out
+
+
+# The activations the harness owns (adapters return logits): losses, evaluation, `avoid` and
+# `predict` all turn map logits into probabilities here.
+def map_log_probs(map_logits: torch.Tensor) -> torch.Tensor:
+    """Log-softmax over each map's pixels: ``[B, V, T, H, W] -> [B, V, T, H*W]``."""
+    return F.log_softmax(map_logits.flatten(-2).float(), dim=-1)
+
+
+def map_probs(map_logits: torch.Tensor) -> torch.Tensor:
+    """Softmax over each map's pixels, shape kept: ``[..., H, W] -> [..., H, W]`` (each map sums to 1).
+
+    The per-pixel probabilities evaluation scores, ``avoid`` steers by and ``predict`` draws."""
+    return F.softmax(map_logits.flatten(-2).float(), dim=-1).reshape(map_logits.shape)

@@ -20,12 +20,11 @@ import torch
 from torch import nn
 
 from benchmark.constants import CONTROL_FRAMES, HORIZON, ROOT_VIEW, WINDOW
-from benchmark.contract import call_adapter
+from benchmark.contract import call_adapter, map_probs
 from benchmark.data.format import depth_to_mm
 from benchmark.data.loader import frames_to_input
 from benchmark.errors import BenchmarkError
 from benchmark.sim.rollout import Rollout
-from benchmark.train.losses import map_probs
 
 POLICIES: tuple[str, ...] = ("none", "oracle", "model")
 

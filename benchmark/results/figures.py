@@ -20,7 +20,7 @@ from torch import nn
 from benchmark.constants import FPS, INPUT_FRAMES, JOINTS
 from benchmark.errors import BenchmarkError
 from benchmark.results.scoring import MAPS_FILE, PREDICTIONS_FILE, read_predictions
-from benchmark.video.render import blend_heatmap, depth_to_rgb
+from benchmark.draw import blend_heatmap, depth_to_rgb
 
 CONFIG = "config.yaml"
 MAX_VIEWS = 3

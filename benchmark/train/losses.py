@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from benchmark.contract import AdapterOutput
+from benchmark.contract import AdapterOutput, map_log_probs
 from benchmark.metrics.kl import KL_EPS  # the saliency-benchmark epsilon; here it keeps log(0) out of the target term
 
 
@@ -16,18 +16,6 @@ class LossTerms:
     col: torch.Tensor
     joint: torch.Tensor
     map: torch.Tensor | None
-
-
-def map_log_probs(map_logits: torch.Tensor) -> torch.Tensor:
-    """Log-softmax over each map's pixels: ``[B, V, T, H, W] -> [B, V, T, H*W]``."""
-    return F.log_softmax(map_logits.flatten(-2).float(), dim=-1)
-
-
-def map_probs(map_logits: torch.Tensor) -> torch.Tensor:
-    """Softmax over each map's pixels, shape kept: ``[..., H, W] -> [..., H, W]`` (each map sums to 1).
-
-    The per-pixel probabilities evaluation scores, ``avoid`` steers by and ``predict`` draws."""
-    return F.softmax(map_logits.flatten(-2).float(), dim=-1).reshape(map_logits.shape)
 
 
 def map_kl(map_logits: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:

@@ -301,7 +301,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
     """
     from benchmark.contract import call_adapter
     from benchmark.metrics import KLTerms, kl_terms
-    from benchmark.train.losses import map_probs
+    from benchmark.contract import map_probs
 
     adapter.eval()
     data = loader.dataset

@@ -25,15 +25,14 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
+from benchmark.atomic import atomic_write_bytes
 from benchmark.constants import FPS, INPUT_FRAMES, JOINTS, WINDOW
-from benchmark.contract import call_adapter
+from benchmark.contract import call_adapter, map_probs
 from benchmark.data.format import depth_to_mm
 from benchmark.data.loader import frames_to_input
+from benchmark.draw import blend_heatmap
 from benchmark.errors import BenchmarkError
-from benchmark.atomic import atomic_write_bytes
-from benchmark.train.losses import map_probs
 from benchmark.video.reader import VIDEO_SUFFIXES, center_square, is_colour, open_video, resampled_frames
-from benchmark.video.render import blend_heatmap
 
 DEFAULT_OUT = Path("predictions/video")
 PREDICTIONS_FILE = "predictions.parquet"

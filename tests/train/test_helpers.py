@@ -6,7 +6,7 @@ import torch
 
 from benchmark.errors import BenchmarkError
 from benchmark.train.experiments import entry_overrides
-from benchmark.train.losses import map_log_probs, map_probs
+from benchmark.contract import map_log_probs, map_probs
 from benchmark.train.runner import adapter_name, model_provenance
 
 

@@ -1,4 +1,5 @@
-"""Heatmap overlays shared by ``predict`` (overlay videos) and ``results.figures`` (paper panels)."""
+"""Drawing helpers in one place: heatmap overlays and depth display, shared by `predict` (overlay
+videos), `results.figures` (paper panels) and anything else that draws model outputs."""
 from __future__ import annotations
 
 import cv2
