@@ -12,11 +12,12 @@ from benchmark.metrics.core import (
     group_any,
     metric_names,
     paired_bootstrap,
+    paired_summary,
 )
 from benchmark.metrics.kl import KL_EPS, KLTerms, kl_terms
 
 __all__ = [
     "ECE_BINS", "KL_EPS", "RESOLUTIONS", "THRESHOLD", "KLTerms", "MetricValue", "Scores",
     "WindowLabels", "WindowPredictions", "bootstrap_replicates", "evaluate", "group_any", "kl_terms", "metric_names",
-    "paired_bootstrap",
+    "paired_bootstrap", "paired_summary",
 ]

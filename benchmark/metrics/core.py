@@ -11,6 +11,9 @@ Conventions (also in docs/metrics.md):
 - Metrics "over positives" (P/R/F1@N in all averages) are ``None`` when the split has no
   positive window; inside a computable metric a 0/0 is 0 (scikit-learn's
   ``zero_division=0``).
+- Gated metrics (``gated_prec@N`` … ``gated_kl``) score what a deployment shows: a window
+  whose ``col_prob`` is below the threshold predicts no joint and no map. Over the same
+  windows and maps as their headline versions; a gated-off map scores the uniform map's KL.
 - ECE: 15 equal-width bins of ``col_prob`` (bin ``min(floor(15 p), 14)``),
   ``Σ_b n_b/N · |mean(col)_b − mean(col_prob)_b|`` (positive-class reliability, the binary
   form of the reliability diagram).
@@ -45,6 +48,8 @@ RANK_BINS = 1000
 RESOLUTIONS: tuple[int, ...] = (4, 6, 10)
 #: At most this many points of the stored precision-recall curve.
 PR_POINTS = 200
+#: Name prefix of the secondary metrics gated by the predicted collision.
+GATED = "gated_"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -102,15 +107,18 @@ class Scores:
     metrics: dict[str, MetricValue | None]
     counts: dict[str, int]
     curves: dict[str, Any] = field(default_factory=dict)
+    #: Each metric's bootstrap replicates ([n_boot], NaN = undefined there); empty without replicates.
+    replicates: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def metric_names(*, kl: bool) -> tuple[str, ...]:
-    """All metric names in report order (``kl`` only when heatmaps were scored)."""
+    """All metric names in report order (``kl`` and ``gated_kl`` only when heatmaps were scored)."""
     names = ["col_acc"]
     for average in ("", "_micro", "_macro"):
         names += [f"{kind}@{n}{average}" for n in RESOLUTIONS for kind in ("prec", "rec", "f1")]
     names += ["col_auroc", "col_ap", "col_ece", "col_brier"]
-    return tuple(names + ["kl"] if kl else names)
+    names += [f"{GATED}{kind}@{n}" for n in RESOLUTIONS for kind in ("prec", "rec", "f1")]
+    return tuple(names + ["kl", f"{GATED}kl"] if kl else names)
 
 
 def group_any(joint: np.ndarray, n_groups: int) -> np.ndarray:
@@ -141,8 +149,8 @@ def _prf(kind: str, tp: np.ndarray, fp: np.ndarray, fn: np.ndarray) -> np.ndarra
 View = Callable[[str], np.ndarray]
 
 
-def _samples(view: View, *, n: int, kind: str) -> np.ndarray:
-    return _div(view(f"{kind}@{n}"), view("pos"))
+def _samples(view: View, *, n: int, kind: str, prefix: str = "") -> np.ndarray:
+    return _div(view(f"{prefix}{kind}@{n}"), view("pos"))
 
 
 def _micro(view: View, *, n: int, kind: str) -> np.ndarray:
@@ -167,8 +175,10 @@ def _statistics(*, kl: bool) -> dict[str, Callable[[View], np.ndarray]]:
             stats[f"{kind}@{n}"] = partial(_samples, n=n, kind=kind)
             stats[f"{kind}@{n}_micro"] = partial(_micro, n=n, kind=kind)
             stats[f"{kind}@{n}_macro"] = partial(_macro, n=n, kind=kind)
+            stats[f"{GATED}{kind}@{n}"] = partial(_samples, n=n, kind=kind, prefix=GATED)
     if kl:
         stats["kl"] = lambda v: _div(v("kl_sum"), v("kl_count"))
+        stats[f"{GATED}kl"] = lambda v: _div(v("gated_kl_sum"), v("kl_count"))
     return stats
 
 
@@ -215,6 +225,9 @@ class _SequenceSums:
         self._add_binned("ece_gap", calibration_bins(p), ECE_BINS, y - p)
         joint_true = labels.joint[order].astype(bool) & y[:, None]
         joint_pred = preds.joint_prob[order] >= THRESHOLD
+        # A positive window whose gate stays closed predicts no group: tp = fp = 0, so its
+        # P, R and F1 are 0 (0/0 = 0); an open gate leaves them as they are.
+        gate_open = y & (p >= THRESHOLD)
         for res in RESOLUTIONS:
             truth, guess = group_any(joint_true, res), group_any(joint_pred, res) & y[:, None]
             tp, fp, fn = truth & guess, guess & ~truth, truth & ~guess
@@ -222,11 +235,15 @@ class _SequenceSums:
                 self._add(f"{name}@{res}", block)
             counts = [c.sum(axis=1).astype(np.float64) for c in (tp, fp, fn)]
             for kind in ("prec", "rec", "f1"):
-                self._add(f"{kind}@{res}", _prf(kind, *counts) * y)
+                per_window = _prf(kind, *counts)
+                self._add(f"{kind}@{res}", per_window * y)
+                self._add(f"{GATED}{kind}@{res}", per_window * gate_open)
         self.has_kl = preds.kl is not None
         if preds.kl is not None:
-            self._add("kl_sum", preds.kl.sum[order])
+            kl_sum = preds.kl.sum[order]
+            self._add("kl_sum", kl_sum)
             self._add("kl_count", preds.kl.count[order])
+            self._add("gated_kl_sum", np.where(p >= THRESHOLD, kl_sum, preds.kl.uniform[order]))
         self._matrix = np.concatenate(self._blocks, axis=1)
         self._matrix32 = self._matrix.astype(np.float32)
         self._stats = _statistics(kl=self.has_kl)
@@ -367,7 +384,8 @@ def evaluate(labels: WindowLabels, preds: WindowPredictions, *, n_boot: int = 10
         interval = percentile_interval(reps[name])  # None without replicates (n_boot=0)
         low, high = interval if interval else (None, None)
         metrics[name] = MetricValue(value=point[name], ci_low=low, ci_high=high)
-    return Scores(metrics=metrics, counts=counts, curves=_curves(labels.col.astype(bool), preds.col_prob, sums.pr_curve))
+    return Scores(metrics=metrics, counts=counts, curves=_curves(labels.col.astype(bool), preds.col_prob, sums.pr_curve),
+                  replicates=reps if n_boot > 0 else {})
 
 
 def paired_bootstrap(
@@ -382,8 +400,7 @@ def paired_bootstrap(
     """Differences a − b of ``metrics`` on the same windows, with the same resampled sequences.
 
     One pass serves every metric: each prediction set is summed once and replicated once per
-    weight chunk. Per metric, ``p_value`` is two-sided from the centred bootstrap distribution:
-    ``(1 + #{|d_b − d| ≥ |d|}) / (B + 1)`` over defined replicates.
+    weight chunk; each metric is summarised by :func:`paired_summary`.
     """
     metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)  # one name, not its characters
     valid = metric_names(kl=preds_a.kl is not None and preds_b.kl is not None)
@@ -405,17 +422,23 @@ def paired_bootstrap(
     reps_a, reps_b = _replicate_all(sums, n_seq, n_boot=n_boot, seed=seed)
     results: dict[str, dict[str, float]] = {}
     for metric in metrics:
-        diff = point_a[metric] - point_b[metric]
-        reps = reps_a[metric] - reps_b[metric]
-        reps = reps[np.isfinite(reps)]
-        interval = percentile_interval(reps)
-        if interval is None:
+        summary = paired_summary(point_a[metric] - point_b[metric], reps_a[metric] - reps_b[metric])
+        if summary is None:
             raise BenchmarkError(f"metric {metric!r} is undefined in every bootstrap replicate")
-        extreme = int((np.abs(reps - diff) >= abs(diff) - 1e-12).sum())
-        results[metric] = {
-            "diff": diff,
-            "ci_low": interval[0],
-            "ci_high": interval[1],
-            "p_value": (1 + extreme) / (len(reps) + 1),
-        }
+        results[metric] = summary
     return results
+
+
+def paired_summary(diff: float, replicate_diffs: np.ndarray) -> dict[str, float] | None:
+    """``{diff, ci_low, ci_high, p_value}`` from a point difference and its paired replicate
+    differences (NaN = undefined there, dropped); None when no replicate is defined.
+
+    ``p_value`` is two-sided from the centred bootstrap distribution:
+    ``(1 + #{|d_b − d| ≥ |d|}) / (B + 1)`` over defined replicates.
+    """
+    reps = replicate_diffs[np.isfinite(replicate_diffs)]
+    interval = percentile_interval(reps)
+    if interval is None:
+        return None
+    extreme = int((np.abs(reps - diff) >= abs(diff) - 1e-12).sum())
+    return {"diff": diff, "ci_low": interval[0], "ci_high": interval[1], "p_value": (1 + extreme) / (len(reps) + 1)}

@@ -40,6 +40,7 @@ def _kl_from_maps(data, maps: np.ndarray, order: np.ndarray, chunk: int = 64):
     n = len(data)
     total = np.zeros(n)
     count = np.zeros(n, dtype=np.int64)
+    uniform = np.zeros(n)
     for start in range(0, n, chunk):
         idx = range(start, min(start + chunk, n))
         pairs = [data.heatmaps(i) for i in idx]
@@ -48,7 +49,8 @@ def _kl_from_maps(data, maps: np.ndarray, order: np.ndarray, chunk: int = 64):
         terms = kl_terms(target, np.asarray(maps[order[start:start + len(idx)]], dtype=np.float32), valid)
         total[start:start + len(idx)] = terms.sum
         count[start:start + len(idx)] = terms.count
-    return KLTerms(sum=total, count=count)
+        uniform[start:start + len(idx)] = terms.uniform
+    return KLTerms(sum=total, count=count, uniform=uniform)
 
 
 def _read(path: str | Path, *, with_maps: bool = True) -> tuple[Path, Path, pd.DataFrame, np.ndarray | None]:

@@ -2,7 +2,7 @@
 
 Validation is strict (unknown fields are errors too) so a typo in a hand-edited or
 foreign result file is caught before it reaches a table. Metric values are fractions in
-[0, 1] except ``kl`` (raw nats); tables render percentages.
+[0, 1] except ``kl`` and ``gated_kl`` (raw nats); tables render percentages.
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ STATUSES: tuple[str, ...] = ("complete",)
 SPLITS: tuple[str, ...] = tuple(SPLIT_TEST_SUBSET)
 VIEW_SETS: tuple[str, ...] = ("root", "all")
 #: Metrics whose value is not a fraction.
-RAW_METRICS: frozenset[str] = frozenset({"kl"})
+RAW_METRICS: frozenset[str] = frozenset({"kl", "gated_kl"})
 
 
 @dataclass(kw_only=True)

@@ -311,6 +311,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
     joint_prob = np.empty((n, NUM_JOINTS), dtype=np.float64)
     kl_sum = np.zeros(n, dtype=np.float64)
     kl_count = np.zeros(n, dtype=np.int64)
+    kl_uniform = np.zeros(n, dtype=np.float64)
     maps = None
     offset = 0
     for batch in tqdm(loader, desc=desc, unit="batch", leave=False):
@@ -324,6 +325,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
             terms = kl_terms(batch["map"].numpy(), prob, batch["map_valid"].numpy())
             kl_sum[offset:offset + b] = terms.sum
             kl_count[offset:offset + b] = terms.count
+            kl_uniform[offset:offset + b] = terms.uniform
             if maps_path is not None:
                 if maps is None:
                     maps = np.lib.format.open_memmap(maps_path, mode="w+", dtype=np.float16, shape=(n, *prob.shape[1:]))
@@ -333,7 +335,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
         maps.flush()
         del maps
     predictions = pd.DataFrame({"sample_id": ids, "col_prob": col_prob, "joint_prob": list(joint_prob)})
-    kl = KLTerms(sum=kl_sum, count=kl_count) if kl_count.any() else None
+    kl = KLTerms(sum=kl_sum, count=kl_count, uniform=kl_uniform) if kl_count.any() else None
     return predictions, kl
 
 

@@ -58,9 +58,10 @@ def tiny() -> tuple[WindowLabels, WindowPredictions]:
 
 def test_metric_names_cover_every_family() -> None:
     names = metric_names(kl=True)
-    assert names[0] == "col_acc" and names[-1] == "kl"
+    assert names[0] == "col_acc" and names[-2:] == ("kl", "gated_kl")
     assert {"f1@4", "prec@6_micro", "rec@10_macro", "col_auroc", "col_ap", "col_ece", "col_brier"} <= set(names)
-    assert "kl" not in metric_names(kl=False)
+    assert {f"gated_{k}@{n}" for k in ("prec", "rec", "f1") for n in (4, 6, 10)} <= set(names)
+    assert "kl" not in metric_names(kl=False) and "gated_kl" not in metric_names(kl=False)
 
 
 def test_hand_computed_values() -> None:
@@ -94,6 +95,10 @@ def test_hand_computed_values() -> None:
         "col_auroc": 0.75,
         # AP: ranking .9+ .7- .4+ .2-: precisions at the positives 1 and 2/3
         "col_ap": 5 / 6,
+        # gated: w0 fires (.9) and keeps its values, w1 (.4) predicts no joint: P = R = F1 = 0
+        "gated_prec@10": 0.25, "gated_rec@10": 0.25, "gated_f1@10": 0.25,
+        "gated_prec@6": 0.25, "gated_rec@6": 0.25, "gated_f1@6": 0.25,
+        "gated_prec@4": 0.5, "gated_rec@4": 0.5, "gated_f1@4": 0.5,
     }
     assert set(m) == set(expected)
     for name, value in expected.items():
@@ -121,6 +126,8 @@ def test_kl_terms_hand_computed() -> None:
     terms = kl_terms(target, pred, valid)
     assert terms.count.tolist() == [1, 1]
     assert terms.sum == pytest.approx([math.log(2), 0.0], abs=1e-6)
+    # the uniform map (1/4 per pixel) on the same maps: [1,0,0,0] -> log 4; [.5,.5,0,0] -> log 2
+    assert terms.uniform == pytest.approx([math.log(4), math.log(2)], abs=1e-6)
     labels, preds = tiny()
     with_kl = WindowPredictions(
         col_prob=preds.col_prob[:2], joint_prob=preds.joint_prob[:2], kl=terms
@@ -128,23 +135,27 @@ def test_kl_terms_hand_computed() -> None:
     small = WindowLabels(col=labels.col[:2], joint=labels.joint[:2], sequence=labels.sequence[:2])
     scores = evaluate(small, with_kl, n_boot=0)
     assert scores.metrics["kl"].value == pytest.approx(math.log(2) / 2, abs=1e-6)
+    # gated: w0 fires (col .9) and keeps log 2; w1 (col .4) shows no map and scores the uniform map's log 2
+    assert scores.metrics["gated_kl"].value == pytest.approx(math.log(2), abs=1e-6)
     assert scores.counts["valid_maps"] == 2
 
 
 def test_kl_absent_without_valid_maps_and_shape_errors() -> None:
     labels, preds = tiny()
-    empty = KLTerms(sum=np.zeros(4), count=np.zeros(4, dtype=np.int64))
+    empty = KLTerms(sum=np.zeros(4), count=np.zeros(4, dtype=np.int64), uniform=np.zeros(4))
     scores = evaluate(labels, WindowPredictions(col_prob=preds.col_prob, joint_prob=preds.joint_prob, kl=empty), n_boot=0)
-    assert scores.metrics["kl"] is None
+    assert scores.metrics["kl"] is None and scores.metrics["gated_kl"] is None
     with pytest.raises(BenchmarkError, match=r"\[N, V, T, H, W\]"):
         kl_terms(np.zeros((1, 1, 1, 2, 2)), np.zeros((1, 1, 1, 2, 3)), np.ones((1, 1, 1)))
     with pytest.raises(BenchmarkError, match="valid mask"):
         kl_terms(np.zeros((1, 1, 1, 2, 2)), np.zeros((1, 1, 1, 2, 2)), np.ones((1, 2)))
+    with pytest.raises(BenchmarkError, match="KLTerms need 1-D sum, count and uniform of equal length"):
+        KLTerms(sum=np.zeros(2), count=np.zeros(3), uniform=np.zeros(2))
     with pytest.raises(BenchmarkError, match="KLTerms need"):
-        KLTerms(sum=np.zeros(2), count=np.zeros(3))
+        KLTerms(sum=np.zeros(2), count=np.zeros(2), uniform=np.zeros(3))
     with pytest.raises(BenchmarkError, match="KL terms cover 1 windows"):
         evaluate(labels, WindowPredictions(col_prob=preds.col_prob, joint_prob=preds.joint_prob,
-                                           kl=KLTerms(sum=empty.sum[:1], count=empty.count[:1])))
+                                           kl=KLTerms(sum=empty.sum[:1], count=empty.count[:1], uniform=empty.uniform[:1])))
 
 
 def test_all_negative_split_leaves_positive_metrics_absent() -> None:
@@ -202,6 +213,48 @@ def test_point_estimates_match_sklearn() -> None:
     assert m["col_ap"].value == pytest.approx(average_precision_score(labels.col, preds.col_prob))
     assert m["col_brier"].value == pytest.approx(brier_score_loss(labels.col, preds.col_prob))
     assert m["col_acc"].value == pytest.approx(np.mean((preds.col_prob >= 0.5) == labels.col))
+
+
+def test_gated_point_estimates_match_sklearn_on_gated_predictions() -> None:
+    """Gated P/R/F1 = scikit-learn's samples average over positives after zeroing the joints of
+    every window whose col_prob is below 0.5 (the deployment reading)."""
+    labels, preds = random_case(400, seed=11)
+    m = evaluate(labels, preds, n_boot=0).metrics
+    pos = labels.col == 1
+    fired = preds.col_prob[pos] >= 0.5
+    assert 0 < fired.sum() < pos.sum()  # both kinds of positive window occur
+    for n in (4, 6, 10):
+        truth = group_any(labels.joint[pos].astype(bool), n)
+        guess = group_any(preds.joint_prob[pos] >= 0.5, n) & fired[:, None]
+        p, r, f, _ = precision_recall_fscore_support(truth, guess, average="samples", zero_division=0)
+        assert m[f"gated_prec@{n}"].value == pytest.approx(p)
+        assert m[f"gated_rec@{n}"].value == pytest.approx(r)
+        assert m[f"gated_f1@{n}"].value == pytest.approx(f)
+        for kind in ("prec", "rec", "f1"):
+            assert m[f"gated_{kind}@{n}"].value <= m[f"{kind}@{n}"].value
+
+
+def _with_kl(preds: WindowPredictions, labels: WindowLabels, col_prob: np.ndarray) -> WindowPredictions:
+    rng = np.random.default_rng(0)
+    n = len(labels.col)
+    count = labels.col * 2
+    return WindowPredictions(col_prob=col_prob, joint_prob=preds.joint_prob,
+                             kl=KLTerms(sum=rng.random(n) * count, count=count, uniform=3.0 * count))
+
+
+def test_gated_kl_between_never_and_always_firing() -> None:
+    """A model that always fires is scored as ungated; one that never fires scores the uniform map's KL
+    (3 nats per map here) and 0 on every gated P/R/F1; intervals are drawn for the gated metrics too."""
+    labels, preds = random_case(300, seed=5)
+    always = evaluate(labels, _with_kl(preds, labels, np.ones(300)), n_boot=50).metrics
+    assert always["gated_kl"] == always["kl"]
+    for n in (4, 6, 10):
+        assert always[f"gated_f1@{n}"].value == pytest.approx(always[f"f1@{n}"].value)
+    never = evaluate(labels, _with_kl(preds, labels, np.zeros(300)), n_boot=50).metrics
+    assert never["gated_kl"].value == pytest.approx(3.0) and never["kl"].value < 1.0
+    assert never["gated_f1@4"].value == 0.0 and never["gated_prec@10"].ci_high == 0.0
+    mixed = evaluate(labels, _with_kl(preds, labels, preds.col_prob), n_boot=50).metrics["gated_kl"]
+    assert never["kl"].value < mixed.value < 3.0 and mixed.ci_low <= mixed.value <= mixed.ci_high
 
 
 @pytest.mark.parametrize("seed", range(6))

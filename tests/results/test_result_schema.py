@@ -61,6 +61,8 @@ def _broken(path: str, value: object = None, *, delete: bool = False) -> dict:
         (_broken("metrics.f1@4.value", "high"), "field 'metrics.f1@4.value' must be a finite number, got 'high'"),
         (_broken("metrics.f1@4.value", 57.1), "field 'metrics.f1@4.value' is 57.1; must lie in \\[0, 1.0\\]"),
         (_broken("metrics.f1@44", None), "field 'metrics.f1@44': unknown metric 'f1@44'"),
+        (_broken("metrics.gated_f1@4.value", 1.5), "field 'metrics.gated_f1@4.value' is 1.5; must lie in \\[0, 1.0\\]"),
+        (_broken("metrics.gated_kl", {"value": -0.1}), "field 'metrics.gated_kl.value' is -0.1; must lie in \\[0, inf\\]"),
         (_broken("status", "running"), "field 'status' is 'running'; valid: complete"),
         (_broken("split.name", "val"), "field 'split.name' is 'val'; valid: unseen_motions, unseen_scenes"),
         (_broken("model.modality", "ir"), "field 'model.modality' is 'ir'; valid: rgb, depth"),
@@ -105,6 +107,16 @@ def test_scores_fit_the_schema() -> None:
     d["counts"], d["curves"] = scores.counts, scores.curves
     record = validate_result(json.loads(json.dumps(d)))
     assert record.metrics == scores.metrics and record.curves == scores.curves
+
+
+def test_gated_metrics_are_optional_and_gated_kl_is_in_nats() -> None:
+    """Result files written before the gated metrics lack them; gated_kl, like kl, is not a fraction."""
+    old = result_dict()
+    old["metrics"] = {k: v for k, v in old["metrics"].items() if not k.startswith("gated_")}
+    assert "gated_f1@4" not in validate_result(old).metrics
+    new = result_dict()
+    new["metrics"]["gated_kl"] = {"value": 3.5, "ci_low": 3.4, "ci_high": 3.6}
+    assert validate_result(new).metrics["gated_kl"].value == 3.5
 
 
 def test_optional_training_summary_and_integer_version() -> None:
