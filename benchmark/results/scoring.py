@@ -6,6 +6,7 @@ beside it: float16 [N, V, T, H, W] heatmaps in the parquet's row order.
 """
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from benchmark.constants import NUM_JOINTS
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import KLTerms, Scores, WindowLabels, WindowPredictions, evaluate
 from benchmark.metrics import paired_bootstrap as metrics_paired_bootstrap
+from benchmark.results import replicates
 
 PREDICTIONS_FILE = "predictions.parquet"
 MAPS_FILE = "maps.npy"
@@ -208,11 +210,17 @@ def score(
 ) -> Scores:
     """Validate, align to the labels and compute every metric with bootstrap intervals.
 
-    ``kl`` (from :func:`benchmark.metrics.kl_terms`) must be in the labels' row order.
+    ``kl`` (from :func:`benchmark.metrics.kl_terms`) must be in the labels' row order. The
+    curves include the headline metrics' replicates (:mod:`benchmark.results.replicates`), so
+    results can be paired later without their predictions.
     """
     _, col_prob, joint_prob = _aligned(predictions, labels, None, None)
     preds = WindowPredictions(col_prob=col_prob, joint_prob=joint_prob, kl=kl)
-    return evaluate(label_arrays(labels), preds, n_boot=n_boot, seed=seed)
+    scores = evaluate(label_arrays(labels), preds, n_boot=n_boot, seed=seed)
+    stored = replicates.encode(scores, seed=seed)
+    if stored is None:
+        return scores
+    return dataclasses.replace(scores, curves={**scores.curves, replicates.CURVE_KEY: stored})
 
 
 def paired_bootstrap(
