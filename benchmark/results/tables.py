@@ -37,8 +37,10 @@ PRIOR_MODEL = "prior"
 MISSING = "—"
 UNDEFINED = "n/a"
 SPLIT_SHORT: dict[str, str] = {"unseen_motions": "M", "unseen_scenes": "M&S"}
-METRIC_TITLE: dict[str, str] = {"col_acc": "Col", "kl": "KL"} | {
-    f"{kind}@{n}": f"{title}@{n}" for kind, title in (("f1", "F1"), ("prec", "Prec"), ("rec", "Rec")) for n in (4, 6, 10)
+METRIC_TITLE: dict[str, str] = {"col_acc": "Col", "kl": "KL", "gated_kl": "gKL"} | {
+    f"{prefix}{kind}@{n}": f"{short}{title}@{n}"
+    for prefix, short in (("", ""), ("gated_", "g"))
+    for kind, title in (("f1", "F1"), ("prec", "Prec"), ("rec", "Rec")) for n in (4, 6, 10)
 }
 
 
@@ -75,6 +77,10 @@ class TableSpec:
     label_headers: tuple[str, ...]
     rows: tuple[Row, ...]
     metrics: tuple[str, ...]
+    #: Whether the paper published these metrics (a "paper" row under each measured row).
+    paper: bool = True
+    #: An extra preamble line saying what the metrics are.
+    note: str = ""
 
 
 def _key(model: str, views: str, modality: str, map_on: bool) -> RowKey:
@@ -94,6 +100,13 @@ ABLATION_ROWS: tuple[Row, ...] = (
     Row(key=_key("copilot_4d_stv_full", "all", "rgb", False), labels=("All", "RGB", "no")),
     Row(key=_key("copilot_4d_stv_full", "all", "rgb", True), labels=("All", "RGB", "yes")),
     Row(key=_key("copilot_4d_stv_full", "all", "depth", True), labels=("All", "Depth", "yes")),
+)
+GATED_ROWS: tuple[Row, ...] = tuple(
+    Row(key=r.key, labels=(*r.labels, "RGB", "yes")) for r in BASELINE_ROWS
+) + (
+    Row(key=_key("copilot_3d_st", "root", "rgb", False), labels=("COPILOT", "Root", "3D ST", "RGB", "no")),
+    Row(key=_key("copilot_4d_stv_full", "all", "rgb", False), labels=("COPILOT", "All", "4D STV Full", "RGB", "no")),
+    Row(key=_key("copilot_4d_stv_full", "all", "depth", True), labels=("COPILOT", "All", "4D STV Full", "Depth", "yes")),
 )
 _BASE = ("Method", "Views", "Attention")
 _ABL = ("Views", "Modality", "Map")
@@ -118,6 +131,13 @@ TABLES: tuple[TableSpec, ...] = (
               rows=ABLATION_ROWS, metrics=_resolutions("prec")),
     TableSpec(name="supp_ablation_rec", caption="Supplement: ablation, recall", label_headers=_ABL,
               rows=ABLATION_ROWS, metrics=_resolutions("rec")),
+    TableSpec(name="supp_gated", caption="Supplement: gated by the predicted collision (secondary metrics)",
+              label_headers=(*_BASE, "Modality", "Map"), rows=GATED_ROWS,
+              metrics=(*(f"gated_{k}@{n}" for n in (4, 6, 10) for k in ("prec", "rec", "f1")), "gated_kl"),
+              paper=False,
+              note="g = gated, as deployed: a window whose predicted col is below 0.5 predicts no joint and no map "
+                   "(its P/R/F1 are 0, its maps score the uniform map's KL); same windows and maps as the "
+                   "headline metrics (docs/metrics.md). The paper publishes no gated numbers."),
 )
 
 
@@ -245,7 +265,7 @@ def _format(metric: str, value: float | None) -> str:
 
 
 def _cell(record: ResultRecord | None, metric: str) -> str:
-    if record is None:
+    if record is None or metric not in record.metrics:  # no run, or a result written before the metric existed
         return MISSING
     m = record.metrics.get(metric)
     if m is None:
@@ -286,7 +306,7 @@ def _lines(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> li
                 for m in spec.metrics
             ] + [""]
         lines.append(_Line(labels=labels, source="measured", cells=tuple(measured)))
-        if row.key.model != PRIOR_MODEL:
+        if spec.paper and row.key.model != PRIOR_MODEL:
             lines.append(_Line(labels=("",) * width, source="paper", cells=tuple(published)))
     return lines
 
@@ -299,13 +319,15 @@ def _headers(spec: TableSpec) -> list[str]:
 def _preamble(spec: TableSpec, records: list[ResultRecord]) -> list[str]:
     first = records[0]
     hashes = {r.split.name: r.split.sha256 for r in records}
+    paper = "'paper' rows: the published numbers (COPILOT, ICCV 2023). " if spec.paper else ""
     return [
         f"Dataset `{first.data.name}` (labels {first.data.labels_hash[:12]}), protocol `{first.protocol}`; "
         + "; ".join(f"{SPLIT_SHORT[s]} = {SPLIT_TITLE[s]} (split {hashes[s][:12]})" for s in SPLITS if s in hashes)
         + ".",
         "Cells: value [95 % sequence-bootstrap interval]; Col, Prec, Rec, F1 in %, KL raw. "
-        f"'paper' rows: the published numbers (COPILOT, ICCV 2023). {MISSING} = no result, {UNDEFINED} = undefined. "
+        f"{paper}{MISSING} = no result, {UNDEFINED} = undefined. "
         "Wall s = train + eval seconds of the run.",
+        *([spec.note] if spec.note else []),
     ]
 
 

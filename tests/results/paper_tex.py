@@ -18,7 +18,7 @@ def _numbers(line: str) -> list[float]:
 
 def parse_paper_tables(path: Path = FIXTURE) -> dict[tuple[str, str, str, str], float]:
     blocks = re.findall(r"% table: (\w+)\n(\\begin\{tabular\}.*?\\end\{tabular\})", path.read_text(), flags=re.S)
-    specs = {t.name: t for t in TABLES}
+    specs = {t.name: t for t in TABLES if t.paper}  # the paper publishes no gated table
     values: dict[tuple[str, str, str, str], float] = {}
     for name, body in blocks:
         spec = specs[name]

@@ -119,3 +119,24 @@ def test_collection_errors(tmp_path: Path) -> None:
         collect_results([tmp_path / "nowhere"])
     with pytest.raises(BenchmarkError, match="no result files to build tables from"):
         build_tables([], tmp_path)
+
+
+def test_gated_supplement_has_no_paper_rows_and_dashes_for_missing_metrics(tmp_path: Path) -> None:
+    """A result without gated_kl (no maps) or written before the gated metrics shows — there, not n/a."""
+    old = result_dict(model="time2col", views="root")
+    old["metrics"] = {k: v for k, v in old["metrics"].items() if not k.startswith("gated_")}
+    path = tmp_path / "old" / "result.json"
+    path.parent.mkdir()
+    path.write_text(json.dumps(old))
+    runs = [_write(tmp_path / "runs", "full", value=0.5), path]
+    build_tables(runs, tmp_path / "out")
+    md = (tmp_path / "out" / "synth-tiny" / "cpu" / "supp_gated.md").read_text()
+    assert md.startswith("## Supplement: gated by the predicted collision (secondary metrics)\n")
+    assert "g = gated, as deployed: a window whose predicted col is below 0.5 predicts no joint and no map" in md
+    assert "*paper*" not in md and "'paper' rows" not in md
+    assert "| Method | Views | Attention | Modality | Map | Source | gPrec@4 (M) | gRec@4 (M) | gF1@4 (M) |" in md
+    cells = " | ".join(["50.0 [45.0, 55.0]"] * 9)
+    assert f"| COPILOT | All | 4D STV Full | RGB | yes | measured | {cells} | — | 12 |" in md  # no gated_kl stored
+    assert f"| Time2Col | Root | - | RGB | yes | measured | {' | '.join(['—'] * 10)} | 12 |" in md
+    rows = (tmp_path / "out" / "synth-tiny" / "cpu" / "supp_gated.csv").read_text().splitlines()
+    assert "supp_gated,time2col-root-rgb-map,unseen_motions,gated_f1@4,,,,,12,time2col-root-rgb-True-unseen_motions" in rows
