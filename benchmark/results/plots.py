@@ -21,13 +21,14 @@ from benchmark.results.schema import SPLIT_TITLE, SPLITS, ResultRecord  # noqa: 
 _METADATA = {"Software": None}
 
 
-def _label(record: ResultRecord) -> str:
+def row_label(record: ResultRecord) -> str:
+    """``name (views, modality, map)``: how pictures name a model row."""
     m = record.model
     return f"{m.name} ({m.views_key}, {m.modality}, {'map' if m.map else 'no map'})"
 
 
 def _ordered(records: Sequence[ResultRecord], split: str) -> list[ResultRecord]:
-    return sorted((r for r in records if r.split.name == split), key=_label)
+    return sorted((r for r in records if r.split.name == split), key=row_label)
 
 
 def _pr_plot(records: list[ResultRecord], split: str, path: Path) -> Path | None:
@@ -38,7 +39,7 @@ def _pr_plot(records: list[ResultRecord], split: str, path: Path) -> Path | None
     for r in drawn:
         ap = r.metrics.get("col_ap")
         suffix = f", AP {100 * ap.value:.1f}" if ap is not None else ""
-        ax.step(r.curves["pr"]["recall"], r.curves["pr"]["precision"], where="post", label=_label(r) + suffix)
+        ax.step(r.curves["pr"]["recall"], r.curves["pr"]["precision"], where="post", label=row_label(r) + suffix)
     ax.set(xlabel="recall", ylabel="precision", xlim=(0, 1), ylim=(0, 1.02),
            title=f"Collision prediction (col), {SPLIT_TITLE[split].lower()}")
     return _finish(fig, ax, path, legend_loc="lower left")
@@ -55,18 +56,22 @@ def _reliability_plot(records: list[ResultRecord], split: str, path: Path) -> Pa
         points = [(c, f) for c, f in zip(bins["mean_confidence"], bins["fraction_positive"]) if c is not None]
         ece = r.metrics.get("col_ece")
         suffix = f", ECE {100 * ece.value:.1f}" if ece is not None else ""
-        ax.plot([c for c, _ in points], [f for _, f in points], marker="o", markersize=3, label=_label(r) + suffix)
+        ax.plot([c for c, _ in points], [f for _, f in points], marker="o", markersize=3, label=row_label(r) + suffix)
     ax.set(xlabel="mean predicted probability (bin)", ylabel="fraction of positive windows", xlim=(0, 1), ylim=(0, 1),
            title=f"Reliability of col, {SPLIT_TITLE[split].lower()}")
     return _finish(fig, ax, path, legend_loc="upper left")
 
 
 def _finish(fig: plt.Figure, ax: plt.Axes, path: Path, *, legend_loc: str) -> Path:
-    """Grid, legend, and a deterministic PNG (fixed metadata, so rebuilt files are byte-identical),
-    written atomically so an interrupted rebuild leaves no half-written committed plot."""
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc=legend_loc)
     fig.tight_layout()
+    return save_png(fig, path)
+
+
+def save_png(fig: plt.Figure, path: Path) -> Path:
+    """A deterministic PNG (fixed metadata, so rebuilt files are byte-identical), written
+    atomically so an interrupted rebuild leaves no half-written committed plot; closes ``fig``."""
     png = io.BytesIO()
     fig.savefig(png, format="png", metadata=_METADATA)
     plt.close(fig)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from benchmark.atomic import atomic_write_bytes
 from benchmark.errors import BenchmarkError
-from benchmark.results import plots
+from benchmark.results import forest, html, plots
 from benchmark.results.schema import RAW_METRICS, RESULT_FILE, SPLIT_TITLE, SPLITS, ResultRecord, load_result
 
 PAPER_REFERENCE = "paper_reference.csv"
@@ -37,11 +37,13 @@ PRIOR_MODEL = "prior"
 MISSING = "—"
 UNDEFINED = "n/a"
 SPLIT_SHORT: dict[str, str] = {"unseen_motions": "M", "unseen_scenes": "M&S"}
-METRIC_TITLE: dict[str, str] = {"col_acc": "Col", "kl": "KL", "gated_kl": "gKL"} | {
+METRIC_TITLE: dict[str, str] = {"col_acc": "Col", "kl": "KL", "col_auroc": "col AUROC", "gated_kl": "gKL"} | {
     f"{prefix}{kind}@{n}": f"{short}{title}@{n}"
     for prefix, short in (("", ""), ("gated_", "g"))
     for kind, title in (("f1", "F1"), ("prec", "Prec"), ("rec", "Rec")) for n in (4, 6, 10)
 }
+#: The paper's model: the reference of the paired-difference pictures.
+REFERENCE_ROW = "copilot_4d_stv_full-all-rgb-map"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -395,21 +397,118 @@ def _csv(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> str:
     return buffer.getvalue()
 
 
+def _plot_rows(index: dict[tuple[RowKey, str], ResultRecord]) -> list[forest.PlotRow]:
+    """Every row with a result, in table order (then priors, then rows no table lists), with the
+    paper's numbers of the forest metrics (the first table that has one: Table 1 before the supplement)."""
+    keys: list[RowKey] = []
+    for key in [*(row.key for spec in TABLES for row in spec.rows), *(r.key for r in _prior_rows(index)),
+                *sorted({k for k, _ in index}, key=lambda k: k.text)]:
+        if key not in keys and any((key, s) in index for s in SPLITS):
+            keys.append(key)
+    paper = paper_reference()
+    rows = []
+    for key in keys:
+        results = {s: index[(key, s)] for s in SPLITS if (key, s) in index}
+        published = {}
+        for split in SPLITS:
+            for metric in forest.FOREST_METRICS:
+                hits = [paper[(t.name, key.text, split, metric)] for t in TABLES if (t.name, key.text, split, metric) in paper]
+                if hits:
+                    published[(split, metric)] = hits[0]
+        rows.append(forest.PlotRow(label=plots.row_label(next(iter(results.values()))), key=key.text, results=results,
+                                   paper=published, prior=key.model == PRIOR_MODEL))
+    return rows
+
+
+def _caption(stem: str) -> str:
+    """What a picture shows, from its file stem (``forest_f1_4``, ``paired_unseen_scenes``, ``pr_…``)."""
+    kind, _, rest = stem.partition("_")
+    if kind == "forest":
+        metric = next(m for m in forest.FOREST_METRICS if forest.stem(m) == rest)
+        return f"Forest plot: {METRIC_TITLE[metric]} of every model row, both splits"
+    title = SPLIT_TITLE[rest].lower()
+    return {"paired": f"Paired differences against the paper's model ({REFERENCE_ROW}), {title}",
+            "pr": f"Precision-recall curves of col, {title}", "reliability": f"Reliability diagram of col, {title}"}[kind]
+
+
+def _page_table(spec: TableSpec, lines: list[_Line], records: list[ResultRecord]) -> html.PageTable:
+    groups: list[list[tuple[str, ...]]] = []
+    for line in lines:
+        cells = (*line.labels, line.source, *line.cells)
+        if line.source == "paper":
+            groups[-1].append(cells)
+        else:
+            groups.append([cells])
+    return html.PageTable(name=spec.name, caption=spec.caption,
+                          notes=tuple(n.replace("`", "") for n in _preamble(spec, records)),
+                          headers=tuple(_headers(spec)), numeric_from=len(spec.label_headers) + 1,
+                          groups=tuple(tuple(g) for g in groups))
+
+
+def _protocol_text(name: str) -> str | None:
+    conf = resources.files("benchmark") / "conf" / "protocol" / f"{name}.yaml"
+    return conf.read_text() if conf.is_file() else None
+
+
+def _facts(records: list[ResultRecord]) -> tuple[tuple[str, str], ...]:
+    def distinct(values: Sequence[object]) -> str:
+        return ", ".join(sorted({str(v) for v in values}))
+
+    facts = [("dataset", f"{records[0].data.name} (version {distinct([r.data.version for r in records])})"),
+             ("dataset hash", distinct([r.data.dataset_hash for r in records])),
+             ("labels hash", distinct([r.data.labels_hash for r in records])),
+             ("frames hash", distinct([r.data.frames_hash for r in records]))]
+    for split in SPLITS:
+        chosen = [r for r in records if r.split.name == split]
+        if chosen:
+            facts.append((f"split {SPLIT_SHORT[split]} = {SPLIT_TITLE[split]}",
+                          f"{chosen[0].split.file}, subset {chosen[0].split.subset}, sha256 {chosen[0].split.sha256}"))
+    return tuple(facts)
+
+
+def _page_group(dataset: str, protocol: str, tables: list[html.PageTable], records: list[ResultRecord],
+                pictures: list[Path], out_root: Path, has_reference: bool) -> html.PageGroup:
+    notes = []
+    if not any(p.stem.startswith("paired_") for p in pictures):
+        notes.append("No paired-difference picture: " + (
+            "it needs bootstrap replicates stored in the result files (curves.bootstrap) of the paper's model and "
+            "at least one other row, and results written before copilot-bench stored them have none."
+            if has_reference else f"the paper's model ({REFERENCE_ROW}) has no result here."))
+    return html.PageGroup(
+        dataset=dataset, protocol=protocol, facts=_facts(records), protocol_text=_protocol_text(protocol),
+        notes=tuple(notes), tables=tuple(tables),
+        pictures=tuple(html.PageLink(href=p.relative_to(out_root).as_posix(), text=_caption(p.stem)) for p in pictures),
+        results=tuple(html.PageLink(href=f"{dataset}/{protocol}/results/{RowKey.of(r).text}__{r.split.name}.json",
+                                    text=f"{RowKey.of(r).text} on {r.split.name} (run {r.run_id})") for r in records),
+    )
+
+
 def build_tables(result_files: Sequence[Path], out_root: Path) -> list[Path]:
-    """Write every table (md, tex, csv) and the plots for each (dataset, protocol); return the paths."""
+    """Write every table (md, tex, csv) and the pictures for each (dataset, protocol), and the
+    page ``out_root/index.html`` over all of them; return the paths.
+
+    The page links each result as its leaderboard copy (``publish_result``'s path)."""
     if not result_files:
         raise BenchmarkError("no result files to build tables from (see collect_results)")
     written: list[Path] = []
+    pages: list[html.PageGroup] = []
     for (dataset, protocol), group in sorted(_groups(_load(result_files)).items()):
         _check_comparable(group)
         index = _index(group)
         folder = out_root / dataset / protocol
         unique = sorted(index.values(), key=lambda r: (RowKey.of(r).text, r.split.name))
+        page_tables = []
         for spec in TABLES:
             lines = _lines(spec, index)
             for suffix, text in (("md", _markdown(spec, lines, unique)), ("tex", _latex(spec, lines)), ("csv", _csv(spec, index))):
                 path = folder / f"{spec.name}.{suffix}"
                 atomic_write_bytes(path, text.encode())
                 written.append(path)
-        written += plots.write_plots(unique, folder)
+            page_tables.append(_page_table(spec, lines, unique))
+        rows = _plot_rows(index)
+        pictures = forest.write_comparisons(rows, REFERENCE_ROW, METRIC_TITLE, folder) + plots.write_plots(unique, folder)
+        written += pictures
+        pages.append(_page_group(dataset, protocol, page_tables, unique, pictures, out_root,
+                                 has_reference=any(r.key == REFERENCE_ROW for r in rows)))
+    written.append(html.write_page(pages, out_root))
     return written

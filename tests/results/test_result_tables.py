@@ -97,7 +97,10 @@ def test_duplicates(runs: list[Path], tmp_path: Path) -> None:
 def test_groups_by_dataset_and_protocol(runs: list[Path], tmp_path: Path) -> None:
     paper = _write(tmp_path / "p", "x", protocol="paper", split_hash="9" * 64)
     written = build_tables([*runs, paper], tmp_path / "out")
-    assert {p.parent.relative_to(tmp_path / "out").as_posix() for p in written} == {"synth-tiny/cpu", "synth-tiny/paper"}
+    assert written[-1] == tmp_path / "out" / "index.html"  # one page over every group
+    assert {p.parent.relative_to(tmp_path / "out").as_posix() for p in written[:-1]} == {"synth-tiny/cpu", "synth-tiny/paper"}
+    page = written[-1].read_text()
+    assert '<section id="synth-tiny-cpu">' in page and '<section id="synth-tiny-paper">' in page
 
 
 def test_collect_publish_and_rebuild(runs: list[Path], tmp_path: Path) -> None:

@@ -1,0 +1,60 @@
+"""The committed leaderboard rebuilds byte for byte from its result files, and its page is whole:
+self-contained, every table sortable, every picture and result file a link that resolves."""
+from __future__ import annotations
+
+import html
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from benchmark.results.tables import TABLES, build_tables, collect_results
+
+ROOT = Path(__file__).parents[2]
+BOARD = ROOT / "leaderboards"
+#: Text outputs must match the committed bytes; PNG bytes depend on the matplotlib release, so
+#: they are checked for determinism elsewhere (test_forest, test_tables_command) and for existence here.
+TEXT_SUFFIXES = (".md", ".tex", ".csv", ".html")
+
+
+@pytest.fixture(scope="module")
+def rebuilt(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Path]]:
+    """A copy of the committed leaderboards, rebuilt in place from its result files (a fresh clone's `tables`)."""
+    board = tmp_path_factory.mktemp("clone") / "leaderboards"
+    shutil.copytree(BOARD, board)
+    return board, build_tables(collect_results([board]), board)
+
+
+def test_committed_leaderboard_regenerates_byte_for_byte(rebuilt: tuple[Path, list[Path]]) -> None:
+    board, written = rebuilt
+    texts = [p for p in written if p.suffix in TEXT_SUFFIXES]
+    assert board / "index.html" in texts
+    for path in texts:
+        committed = BOARD / path.relative_to(board)
+        assert committed.is_file(), f"{committed} is not committed: run copilot-bench tables and commit it"
+        assert path.read_bytes() == committed.read_bytes(), f"{committed} differs from what tables writes"
+    for path in written:
+        assert (BOARD / path.relative_to(board)).is_file(), path
+
+
+def test_page_is_self_contained_and_every_link_resolves(rebuilt: tuple[Path, list[Path]]) -> None:
+    board, _ = rebuilt
+    page = (board / "index.html").read_text()
+    assert not re.search(r"https?://|//cdn|<link |<script src", page)  # nothing from the network
+    links = [html.unescape(x) for x in re.findall(r'(?:href|src)="([^"#][^"]*)"', page)]
+    pictures = [x for x in links if x.endswith(".png")]
+    results = [x for x in links if x.endswith(".json")]
+    assert len(results) == len(list(board.glob("*/*/results/*.json"))) > 0
+    assert {Path(x).name for x in pictures} >= {"forest_col_acc.png", "forest_kl.png", "pr_unseen_scenes.png",
+                                                 "reliability_unseen_motions.png"}
+    for link in links:
+        assert (board / link).is_file(), link
+    for spec in TABLES:
+        assert f'id="synth_small-cpu-{spec.name}-table"' in page
+    assert page.count('<table class="sortable"') == len(TABLES)
+    first = collect_results([board])[0].read_text()
+    for field in ("dataset_hash", "labels_hash", "frames_hash", "sha256"):
+        value = re.search(f'"{field}": "([0-9a-f]{{64}})"', first).group(1)
+        assert value in page, field
+    assert "<pre># The default protocol" in page and "max_epochs: 6" in page
