@@ -17,6 +17,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from benchmark.errors import BenchmarkError, unknown_name  # noqa: E402
 
 GROUPS = ("data", "model", "split", "protocol", "trainer", "experiment", "paths")
+#: Launchers (benchmark/conf/hydra/launcher/) whose plugin is an optional extra: name -> (module, extra).
+OPTIONAL_LAUNCHERS = {"slurm": ("hydra_plugins.hydra_submitit_launcher", "slurm")}
 #: Commands whose first positional argument becomes an override.
 POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "other",
               "curves": "checkpoint"}
@@ -46,6 +48,15 @@ def _conf_names(group: str) -> list[str]:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
+def _require_launcher(name: str) -> None:
+    """A launcher from an optional extra: name the extra instead of Hydra's missing-config error."""
+    import importlib.util
+
+    module, extra = OPTIONAL_LAUNCHERS[name]
+    if importlib.util.find_spec(module) is None:
+        raise BenchmarkError(f"hydra/launcher={name} needs the {extra!r} extra: pip install -e '.[{extra}]'")
+
+
 def rewrite_overrides(args: Sequence[str]) -> list[str]:
     """Check config-group choices before Hydra sees them, so a typo gets "did you mean".
 
@@ -55,6 +66,8 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
     out: list[str] = []
     for arg in args:
         key, sep, value = arg.partition("=")
+        if key == "hydra/launcher" and value in OPTIONAL_LAUNCHERS:
+            _require_launcher(value)
         if not sep or key not in GROUPS or key == "paths":
             out.append(arg)
             continue
