@@ -85,9 +85,10 @@ def _forest(rows: Sequence[PlotRow], metric: str, title: str, path: Path) -> Pat
         ax.grid(axis="x", alpha=0.3)
     axes[0][0].set_yticks(range(len(shown)), [r.label for r in shown], fontsize=8)
     axes[0][0].set_ylim(len(shown) - 0.5, -0.5)
-    handles = [Line2D([], [], color=_POINT, marker="o", label="measured, 95 % sequence-bootstrap interval"),
-               Line2D([], [], color=_PAPER, marker="x", linestyle="none", label="paper (COPILOT, ICCV 2023)"),
-               Line2D([], [], color=_FLOOR, linestyle="--", label="prior floor")]
+    handles = [Line2D([], [], color=_POINT, marker="o", label="measured, 95 % sequence-bootstrap interval")]
+    if any(metric == m for r in shown for _, m in r.paper):
+        handles.append(Line2D([], [], color=_PAPER, marker="x", linestyle="none", label="paper (COPILOT, ICCV 2023)"))
+    handles.append(Line2D([], [], color=_FLOOR, linestyle="--", label="prior floor"))
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle(f"{title}: every model row", fontsize=11)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
