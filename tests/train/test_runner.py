@@ -33,8 +33,9 @@ def test_run_folder_has_everything(finished):
     result = json.loads((folder / "result.json").read_text())
     assert result["schema_version"] == 1 and result["status"] == "complete"
     assert result["model"]["name"] == "copilot_4d_stv_full" and result["split"]["name"] == "unseen_scenes"
-    for key in ("col_acc", "f1@4", "f1@6", "f1@10", "prec@10", "rec@10", "kl", "col_auroc"):
+    for key in ("col_acc", "f1@4", "f1@6", "f1@10", "prec@10", "rec@10", "kl", "col_auroc", "gated_f1@4", "gated_kl"):
         assert key in result["metrics"]
+    assert result["curves"]["bootstrap"]["n_boot"] == 50  # replicates for paired pictures
     acc = result["metrics"]["col_acc"]
     assert acc["ci_low"] <= acc["value"] <= acc["ci_high"]
     assert len(result["split"]["sha256"]) == 64 and result["data"]["labels_hash"]
@@ -90,6 +91,8 @@ def test_prior_floor_row_needs_no_training(tmp_path, capsys, tiny_data_root):
     result = json.loads((Path(out[-1]) / "result.json").read_text())
     assert result["model"]["name"] == "prior"
     assert result["training"]["epochs"] == 0
+    # the prior's map is the uniform map, so gating cannot change its KL
+    assert result["metrics"]["gated_kl"]["value"] == pytest.approx(result["metrics"]["kl"]["value"], rel=1e-5)
 
 
 def test_score_rescoring_matches_the_run(finished, capsys, tiny_data_root):
@@ -102,6 +105,8 @@ def test_score_rescoring_matches_the_run(finished, capsys, tiny_data_root):
     assert f"{result['metrics']['col_acc']['value']:.4f}" in line
     kl_line = next(l for l in out.splitlines() if l.startswith("kl "))
     assert f"{result['metrics']['kl']['value']:.4f}" in kl_line
+    gated_line = next(l for l in out.splitlines() if l.startswith("gated_kl "))  # the uniform terms of both paths
+    assert f"{result['metrics']['gated_kl']['value']:.4f}" in gated_line
 
 
 def test_validate_predictions_file(finished, capsys, tiny_data_root):
