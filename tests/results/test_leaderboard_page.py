@@ -3,11 +3,13 @@ self-contained, every table sortable, every picture and result file a link that 
 from __future__ import annotations
 
 import html
+import json
 import re
 import shutil
 from pathlib import Path
 
 import pytest
+from result_factory import result_dict
 
 from benchmark.results.tables import TABLES, build_tables, collect_results
 
@@ -58,3 +60,12 @@ def test_page_is_self_contained_and_every_link_resolves(rebuilt: tuple[Path, lis
         value = re.search(f'"{field}": "([0-9a-f]{{64}})"', first).group(1)
         assert value in page, field
     assert "<pre># The default protocol" in page and "max_epochs: 6" in page
+
+
+def test_a_protocol_this_copilot_bench_lacks_is_named_not_shown(tmp_path: Path) -> None:
+    path = tmp_path / "run" / "result.json"
+    path.parent.mkdir()
+    path.write_text(json.dumps(result_dict(protocol="their_gpu_recipe")))
+    build_tables([path], tmp_path / "out")
+    page = (tmp_path / "out" / "index.html").read_text()
+    assert "<code>their_gpu_recipe</code> is not a protocol of this copilot-bench." in page and "<pre>" not in page
