@@ -141,7 +141,8 @@ def _group(group: PageGroup) -> list[str]:
         out.append(f"<p><code>{escape(group.protocol)}</code> is not a protocol of this copilot-bench.</p>")
     else:
         out.append(f"<p>As configured in this copilot-bench (<code>benchmark/conf/protocol/{escape(group.protocol)}.yaml"
-                   "</code>); a training records its resolved protocol's hash and is never reused under a changed one.</p>")
+                   "</code>). Result files record the protocol's name only: a result made at an earlier git revision "
+                   "(listed above) was trained under that revision's version of this file.</p>")
         out.append(f"<pre>{escape(group.protocol_text)}</pre>")
     out.append("<h3>Tables</h3>")
     out.append("<p>Click a column header to sort by it (again to reverse).</p>")

@@ -463,6 +463,8 @@ def _facts(records: list[ResultRecord]) -> tuple[tuple[str, str], ...]:
         if chosen:
             facts.append((f"split {SPLIT_SHORT[split]} = {SPLIT_TITLE[split]}",
                           f"{chosen[0].split.file}, subset {chosen[0].split.subset}, sha256 {chosen[0].split.sha256}"))
+    facts.append(("git revisions of the runs", distinct(
+        [f"{r.provenance.git_revision[:12]}{' (dirty)' if r.provenance.git_dirty else ''}" for r in records])))
     return tuple(facts)
 
 
