@@ -70,7 +70,10 @@ def plot(found: list[dict], out: Path) -> None:
                    [(p[key]["ci_high"] - p[key]["value"]) * scale for p in pts]]
             ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=label)
         ax.set_xscale("log", base=2)
-        ax.set_xlabel("training windows seen (1x = protocol cpu, 4,800)")
+        ticks = sorted({p["windows"] for p in found})
+        ax.set_xticks(ticks, [f"{t:,}\n({t / 4800:g}x)" for t in ticks])
+        ax.minorticks_off()
+        ax.set_xlabel("training windows seen (1x = protocol cpu)")
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
