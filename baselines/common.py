@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
-from typing import Any, TypeVar
+from pathlib import Path
+from typing import Any, ClassVar, TypeVar
 
 import torch
 import torch.nn.functional as F
@@ -16,7 +17,7 @@ from einops import rearrange
 from torch import Tensor, nn
 
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS
-from benchmark.contract import AdapterOutput
+from benchmark.contract import AdapterOutput, PretrainedFile
 from benchmark.errors import BenchmarkError, unknown_name
 
 #: Input channels per modality.
@@ -225,6 +226,12 @@ class TransformerAdapter(nn.Module):
     NAME: str = ""
     STAGES: tuple[tuple[str, ...], ...] = ()
     LATE_FUSION: bool = False
+    #: The paper's starting point (supplement): TimeSformer, divided space-time, 8 x 224 px, Kinetics-600.
+    INIT_FILE: ClassVar[PretrainedFile] = PretrainedFile(
+        name="TimeSformer_divST_8x32_224_K600.pyth",
+        url="https://www.dropbox.com/s/4h2qt41m2z3aqrb/TimeSformer_divST_8x32_224_K600.pyth?dl=0",
+        what="TimeSformer trained on Kinetics-600, from the model zoo of github.com/facebookresearch/TimeSformer",
+    )
 
     def __init__(
         self, *, views: tuple[str, ...], modality: str, map: bool, image_size: int, size: str, **options: Any
@@ -261,6 +268,12 @@ class TransformerAdapter(nn.Module):
             else None
         )
         init_transformer_(self, std=cfg.init_std)
+
+    def load_init(self, path: Path) -> Any:
+        """Start from a TimeSformer checkpoint (``baselines.pretrained``); returns its ``InitReport``."""
+        from baselines.pretrained import load_timesformer
+
+        return load_timesformer(self, path)
 
     def embed(self, frames: Tensor) -> Tensor:
         """``frames [B, V, T, C, H, W]`` -> tokens ``[B, V, T, N, D]`` (eq. 1)."""

@@ -9,7 +9,8 @@ exactly the paper's model.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import Any, ClassVar
 
 import torch
 from einops import rearrange
@@ -18,7 +19,7 @@ from torch import Tensor, nn
 from baselines.common import (CHANNELS, LocalizationHead, check_frames, check_geometry, resolve_size, split_logits,
                               standardize)
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS
-from benchmark.contract import AdapterOutput
+from benchmark.contract import AdapterOutput, PretrainedFile
 from benchmark.registry import register_adapter
 
 
@@ -47,6 +48,12 @@ CNN_SIZES: dict[str, CNNSize] = {
 @register_adapter("time2col")
 class Time2Col(nn.Module):
     NAME = "time2col"
+    #: ImageNet VGG whose conv stack is exactly ``size=paper``'s (2 convs in each of 5 stages).
+    INIT_FILE: ClassVar[PretrainedFile] = PretrainedFile(
+        name="vgg13_bn-abd245e5.pth",
+        url="https://download.pytorch.org/models/vgg13_bn-abd245e5.pth",
+        what="torchvision VGG-13 with batch norm trained on ImageNet (torchvision.models.VGG13_BN_Weights.IMAGENET1K_V1)",
+    )
 
     def __init__(
         self, *, views: tuple[str, ...], modality: str, map: bool, image_size: int, size: str, **options: Any
@@ -76,6 +83,12 @@ class Time2Col(nn.Module):
         )
         if cfg.channels_last:
             self.to(memory_format=torch.channels_last)
+
+    def load_init(self, path: Path) -> Any:
+        """Start the conv stack from a torchvision VGG state dict (``baselines.pretrained``); returns its ``InitReport``."""
+        from baselines.pretrained import load_vgg
+
+        return load_vgg(self, path)
 
     def forward(self, frames: Tensor) -> AdapterOutput:
         check_frames(frames, adapter=self.NAME, views=len(self.views), channels=CHANNELS[self.modality],

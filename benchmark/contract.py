@@ -16,6 +16,16 @@ from benchmark.constants import NUM_JOINTS
 from benchmark.errors import BenchmarkError
 
 
+@dataclass(frozen=True, kw_only=True)
+class PretrainedFile:
+    """The public checkpoint an adapter starts from under a fine-tuning protocol when ``model.init``
+    is unset (``INIT_FILE``): its file name in ``paths.pretrained``, where to get it, what it is."""
+
+    name: str
+    url: str
+    what: str
+
+
 @dataclass
 class AdapterOutput:
     """Logits for one batch: ``col_logit [B]``, ``joint_logits [B, 10]``, ``map_logits [B, V, T, H, W]`` or None."""
