@@ -19,7 +19,9 @@ from benchmark.views import canonical_views
 
 ENTRY_POINT_GROUP = "copilot_bench.adapters"
 SIZES: tuple[str, ...] = ("tiny", "cpu", "paper")
-CONFIG_KEYS: tuple[str, ...] = ("name", "_target_", "views", "modality", "map", "size", "options")
+#: ``init`` (a pretrained file) is read by the runner when it trains (benchmark.train.pretrained),
+#: never here: an adapter rebuilt from a finished training's model.pt must not reload it.
+CONFIG_KEYS: tuple[str, ...] = ("name", "_target_", "views", "modality", "map", "size", "options", "init")
 _CONF_DIR = Path(__file__).parent / "conf" / "model"
 
 #: Shipped adapters, imported on first use.
@@ -133,8 +135,8 @@ def _import_target(target: str) -> Callable[..., Any]:
         raise BenchmarkError(f"cannot import _target_ {target!r}: {exc}") from exc
 
 
-def build_from_config(model_cfg: Mapping[str, Any], *, image_size: int) -> Any:
-    """Build from a ``conf/model/*.yaml`` mapping: ``name`` (registered) or ``_target_`` (dotted path)."""
+def factory_for(model_cfg: Mapping[str, Any]) -> tuple[Callable[..., Any], str]:
+    """The class or factory a ``conf/model/*.yaml`` mapping names, and its label for messages."""
     unknown = sorted(set(model_cfg) - set(CONFIG_KEYS))
     if unknown:
         raise BenchmarkError(f"unknown model config key(s) {', '.join(unknown)}. Valid: {', '.join(CONFIG_KEYS)}")
@@ -143,10 +145,14 @@ def build_from_config(model_cfg: Mapping[str, Any], *, image_size: int) -> Any:
         raise BenchmarkError("model config needs exactly one of 'name' (a registered adapter) or '_target_'")
     if has_target:
         label = str(model_cfg["_target_"])
-        factory = _import_target(label)
-    else:
-        label = str(model_cfg["name"])
-        factory = get_adapter_factory(label)
+        return _import_target(label), label
+    label = str(model_cfg["name"])
+    return get_adapter_factory(label), label
+
+
+def build_from_config(model_cfg: Mapping[str, Any], *, image_size: int) -> Any:
+    """Build from a ``conf/model/*.yaml`` mapping: ``name`` (registered) or ``_target_`` (dotted path)."""
+    factory, label = factory_for(model_cfg)
     views = model_cfg.get("views", "all")
     return _build(
         factory,

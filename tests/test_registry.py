@@ -132,7 +132,8 @@ def test_build_from_config_errors(cfg, message):
 def test_shipped_yaml_configs_build():
     for name in SHIPPED:
         cfg = registry.default_config(name)
-        assert cfg["name"] == name and set(cfg) == {"name", "views", "modality", "map", "size", "options"}
+        assert cfg["name"] == name and set(cfg) == {"name", "views", "modality", "map", "size", "options", "init"}
+        assert cfg["init"] is None  # from scratch unless model.init or a fine-tuning protocol says otherwise
     assert registry.default_config("time2col")["views"] == "root"
     assert registry.default_config("prior")["size"] is None  # the protocol decides
     assert build_from_config(registry.default_config("copilot_4d_stv_full"), image_size=64).cfg.dim == 96  # cpu

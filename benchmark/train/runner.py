@@ -92,9 +92,12 @@ def split_name(cfg: DictConfig) -> str:
 
 
 def run_paths(cfg: DictConfig) -> RunPaths:
+    from benchmark.train.pretrained import init_for
+
     model = model_config(cfg)
-    train_dir = (Path(cfg.paths.runs) / cfg.data.name / cfg.protocol.name
-                 / f"{model_key(model, size=model['size'])}-seed{cfg.seed}")
+    init = init_for(cfg, model)  # a training from pretrained weights is named after the file's sha256
+    key = model_key(model, size=model["size"]) + (f"-{init.key}" if init else "")
+    train_dir = Path(cfg.paths.runs) / cfg.data.name / cfg.protocol.name / f"{key}-seed{cfg.seed}"
     return RunPaths(train_dir=train_dir, eval_dir=train_dir / split_name(cfg))
 
 
@@ -217,16 +220,19 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
 
     from benchmark.train.checkpoint import CHECKPOINT_NAME, save_model
     from benchmark.train.module import CollisionModule
+    from benchmark.train.pretrained import init_for, load_init
 
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     adapter = build_adapter_for(cfg)
     model = model_config(cfg)
+    init = init_for(cfg, model)
+    init_record = None if init is None else load_init(adapter, init, verbose=is_rank_zero())
     if is_rank_zero():
         paths.train_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(paths.train_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
     started = time.perf_counter()
     record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": int(cfg.seed),
-                              "protocol": cfg.protocol.name}
+                              "protocol": cfg.protocol.name, "init": init_record}
     if not getattr(adapter, "trainable", True):
         targets = _windows(context, "train", adapter, cfg).targets()
         adapter.fit_labels(torch.from_numpy(targets["col"]), torch.from_numpy(targets["joint"]))
@@ -377,7 +383,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
         "timing": {"train_wall_s": train_record["train_wall_s"], "eval_wall_s": round(now - eval_started, 2),
                    "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
         "training": {k: train_record.get(k)
-                     for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence")},
+                     for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence", "init")},
         "artifacts": artifact_hashes(eval_dir),
     }
     write_result(validate_result(result, source=str(paths.result)), paths.result)

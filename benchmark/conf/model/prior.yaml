@@ -4,3 +4,4 @@ modality: rgb
 map: true
 size: null  # the protocol's size (train/eval fill it in); cpu when built directly
 options: {}
+init: null  # the prior is not trained and takes no weights

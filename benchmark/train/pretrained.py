@@ -1,0 +1,94 @@
+"""``model.init``: the pretrained file a training starts from.
+
+It is resolved (and hashed) when the run folder is named, before any data is prepared, so a
+missing or unusable file fails at once; the folder name carries the file's sha256 prefix and
+``train.json`` / ``result.json`` record its path, sha256 and what was loaded. A protocol with
+``pretrained: true`` (``paper``) fine-tunes: a trainable adapter without ``model.init`` then
+starts from its standard file (``INIT_FILE``) in ``paths.pretrained``.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig
+
+from benchmark.errors import BenchmarkError
+
+
+@dataclass(frozen=True, kw_only=True)
+class InitFile:
+    path: Path
+    sha256: str
+
+    @property
+    def key(self) -> str:
+        """The run-folder suffix that keeps trainings from different files apart."""
+        return f"init{self.sha256[:8]}"
+
+
+@functools.lru_cache(maxsize=8)
+def _sha256(path: Path, size: int, mtime_ns: int) -> str:
+    """Hash of a (large) file, cached per path, size and modification time within a process."""
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def file_sha256(path: Path) -> str:
+    stat = path.stat()
+    return _sha256(path.resolve(), stat.st_size, stat.st_mtime_ns)
+
+
+def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_dir: str | Path) -> InitFile | None:
+    """The file a training of ``model`` (a model config with its size filled in) starts from, or None."""
+    from benchmark.registry import factory_for
+
+    factory, label = factory_for(model)
+    explicit = model.get("init")
+    trainable = bool(getattr(factory, "trainable", True))
+    if explicit:
+        if not trainable:
+            raise BenchmarkError(f"adapter {label!r} is not trained (it counts the training labels), so it takes no "
+                                 f"pretrained weights; got model.init={explicit!r}. Set model.init=null")
+        if not callable(getattr(factory, "load_init", None)):
+            raise BenchmarkError(f"adapter {label!r} cannot start from pretrained weights (it has no load_init "
+                                 f"method, docs/adapters.md); got model.init={explicit!r}. Set model.init=null")
+        path = Path(str(explicit)).expanduser()
+        if not path.is_file():
+            raise BenchmarkError(f"model.init={explicit!r}: no such file")
+    elif protocol.get("pretrained", False) and trainable:
+        standard = getattr(factory, "INIT_FILE", None)
+        if standard is None or not callable(getattr(factory, "load_init", None)):
+            raise BenchmarkError(f"protocol {protocol.name!r} fine-tunes from pretrained weights, but adapter "
+                                 f"{label!r} has no loader for them (INIT_FILE and load_init, docs/adapters.md); "
+                                 "protocol=paper_scratch trains it from random weights")
+        path = Path(pretrained_dir).expanduser() / standard.name
+        if not path.is_file():
+            raise BenchmarkError(
+                f"protocol {protocol.name!r} fine-tunes {label} from pretrained weights: get {standard.name} "
+                f"({standard.what}; {standard.url}) and put it at {path.absolute()} (paths.pretrained), or pass "
+                f"model.init=PATH; protocol=paper_scratch trains from random weights instead")
+    else:
+        return None
+    return InitFile(path=path.absolute(), sha256=file_sha256(path))
+
+
+def init_for(cfg: DictConfig, model: Mapping[str, Any]) -> InitFile | None:
+    """``resolve_init`` with the protocol and ``paths.pretrained`` of a composed config."""
+    return resolve_init(model, cfg.protocol, pretrained_dir=cfg.paths.pretrained)
+
+
+def load_init(adapter: Any, init: InitFile, *, verbose: bool) -> dict[str, Any]:
+    """Load ``init`` into a freshly built adapter (after its own initialisation, before the first
+    step); prints the loader's summary and returns what ``train.json`` records."""
+    report = adapter.load_init(init.path)
+    if verbose:
+        print(report.summary(), flush=True)
+    return {"path": str(init.path), "sha256": init.sha256, **report.to_record()}
