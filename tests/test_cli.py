@@ -59,7 +59,7 @@ def test_ls_adapters_and_protocols(capsys):
     for name in ("copilot_4d_stv_full", "copilot_4d_stv_div", "copilot_3d_st", "time2col", "prior"):
         assert name in out
     main(["ls", "protocols"])
-    assert capsys.readouterr().out.split() == ["cpu", "paper", "smoke"]
+    assert capsys.readouterr().out.split() == ["cpu", "paper", "paper_scratch", "smoke"]
 
 
 def test_ls_unknown_listing(capsys):
