@@ -4,16 +4,20 @@ The paper reports 0.12 s per example for the full six-view model and 0.02 s for 
 root-only variant (one 1-s RGB window each) on an RTX A5000. This times the same two
 variants of ``copilot_4d_stv_full`` (map head on) at the CPU default size and at the paper
 size (224 px, width 768, 8 blocks, 8 heads), on this CPU and, when torch sees one, a CUDA
-GPU, and writes ``leaderboards/runtime.md``. Each number is the median of several timed
-forward passes after warm-up (the minimum is shown too: on a shared CPU it is the better
-estimate of the machine); a per-configuration time budget caps the slow paper-size CPU rows.
-The load average is recorded with the table.
+GPU, in fp32 eager and optionally with bf16 autocast and ``torch.compile`` (``--modes``), and
+writes ``leaderboards/runtime.md``. Each number is the median of several timed forward passes
+after warm-up (the minimum is shown too: on a shared CPU it is the better estimate of the
+machine; the first call, which includes compilation, is shown apart); a per-configuration
+time budget caps the slow paper-size CPU rows. The load average is recorded with the table.
+Notes below ``KEEP_MARKER`` in the output file are kept when it is regenerated.
 
     .venv/bin/python scripts/bench_runtime.py --threads 2
+    python scripts/bench_runtime.py --devices cuda --sizes paper --modes fp32 bf16 compile-bf16   # scripts/gpu_check.sh
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import platform
 import shlex
@@ -33,9 +37,16 @@ from benchmark.registry import build_adapter
 MODEL = "copilot_4d_stv_full"
 #: (label, views, paper seconds on an RTX A5000).
 VARIANTS: tuple[tuple[str, str, float], ...] = (("root only", "root", 0.02), ("six views", "all", 0.12))
-#: size preset -> input pixels (the cpu and paper protocols).
-SIZES: dict[str, int] = {"cpu": 64, "paper": 224}
+#: size preset -> input pixels (the cpu and paper protocols; tiny proves the script runs).
+SIZES: dict[str, int] = {"tiny": 64, "cpu": 64, "paper": 224}
+#: mode -> (torch.compile the model, autocast dtype or None).
+MODES: dict[str, tuple[bool, torch.dtype | None]] = {
+    "fp32": (False, None), "bf16": (False, torch.bfloat16),
+    "compile-fp32": (True, None), "compile-bf16": (True, torch.bfloat16),
+}
 OUT = Path("leaderboards/runtime.md")
+#: Everything from this line on in the output file is hand-written and survives regeneration.
+KEEP_MARKER = "<!-- notes below this line are kept when scripts/bench_runtime.py regenerates the file -->"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,7 +56,9 @@ class Timing:
     size: str
     image_size: int
     device: str
+    mode: str
     params: int
+    first_s: float
     seconds: list[float]
     paper_s: float
 
@@ -66,68 +79,87 @@ def cpu_model() -> str:
 
 
 @torch.no_grad()
-def time_variant(variant: str, views: str, size: str, device: torch.device, *, warmup: int, repeats: int,
+def time_variant(variant: str, views: str, size: str, device: torch.device, *, mode: str, warmup: int, repeats: int,
                  budget_s: float, paper_s: float) -> Timing:
-    """Median batch-1 forward time; stops repeating once ``budget_s`` is spent (at least one timed run)."""
+    """Median batch-1 forward time; stops repeating once ``budget_s`` is spent (at least one timed run).
+    The first of the (at least one) warm-up calls is timed apart: it holds compilation and autotuning."""
     torch.manual_seed(0)
     image = SIZES[size]
+    compile_model, dtype = MODES[mode]
     model = build_adapter(MODEL, views=views, map=True, image_size=image, size=size).to(device).eval()
+    run = torch.compile(model) if compile_model else model
     frames = random_batch(model, batch_size=1, image_size=image, device=device)
-    for _ in range(warmup):
-        model(frames)
-    sync(device)
-    seconds: list[float] = []
-    started = time.perf_counter()
-    while len(seconds) < repeats and (not seconds or time.perf_counter() - started < budget_s):
+    autocast = (torch.autocast(device_type=device.type, dtype=dtype) if dtype is not None
+                else contextlib.nullcontext())
+    with autocast:
         begin = time.perf_counter()
-        model(frames)
+        run(frames)
         sync(device)
-        seconds.append(time.perf_counter() - begin)
+        first_s = time.perf_counter() - begin
+        for _ in range(warmup - 1):
+            run(frames)
+        sync(device)
+        seconds: list[float] = []
+        started = time.perf_counter()
+        while len(seconds) < repeats and (not seconds or time.perf_counter() - started < budget_s):
+            begin = time.perf_counter()
+            run(frames)
+            sync(device)
+            seconds.append(time.perf_counter() - begin)
     return Timing(variant=variant, views=len(model.views), size=size, image_size=image, device=device.type,
-                  params=parameter_count(model), seconds=seconds, paper_s=paper_s)
+                  mode=mode, params=parameter_count(model), first_s=first_s, seconds=seconds, paper_s=paper_s)
 
 
 def render(timings: list[Timing], *, command: str, machine: list[str]) -> str:
     lines = [
         "# Inference runtime (batch 1, one 1-s window)",
         "",
-        "Generated by `scripts/bench_runtime.py`; do not edit by hand. The paper's numbers are for its",
-        "full model at paper size on an Nvidia RTX A5000 (supplement, \"Runtime Analysis\").",
+        "Generated by `scripts/bench_runtime.py`; do not edit by hand above the notes marker. The paper's",
+        "numbers are for its full model at paper size on an Nvidia RTX A5000 (supplement, \"Runtime Analysis\").",
         "",
         f"Command: `{command}`",
         "",
         *[f"- {line}" for line in machine],
         "",
-        "| variant | model | views | size | px | params | device | latency s (median) | min s | runs | paper s (RTX A5000) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| variant | model | views | size | px | params | device | mode | latency s (median) | min s | runs "
+        "| first call s | paper s (RTX A5000) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for t in timings:
         paper = f"{t.paper_s:.2f}" if t.size == "paper" else "-"
         lines.append(f"| {t.variant} | {MODEL} | {t.views} | {t.size} | {t.image_size} | {t.params:,} | {t.device} | "
-                     f"{t.median_s:.4f} | {min(t.seconds):.4f} | {len(t.seconds)} | {paper} |")
+                     f"{t.mode} | {t.median_s:.4f} | {min(t.seconds):.4f} | {len(t.seconds)} | {t.first_s:.2f} | {paper} |")
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=torch.get_num_threads(), help="torch CPU threads")
-    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--warmup", type=int, default=2, help="untimed calls before timing (at least 1)")
     parser.add_argument("--repeats", type=int, default=7, help="timed forward passes per configuration (at most)")
     parser.add_argument("--budget-s", type=float, default=45.0, help="stop repeating a configuration after this")
-    parser.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
+    parser.add_argument("--sizes", nargs="+", default=["cpu", "paper"], choices=list(SIZES))
+    parser.add_argument("--devices", nargs="+", choices=["cpu", "cuda"], default=None,
+                        help="default: cpu, and cuda when torch sees a GPU")
+    parser.add_argument("--modes", nargs="+", choices=list(MODES), default=["fp32"])
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
+    if args.warmup < 1:
+        parser.error(f"--warmup must be at least 1, got {args.warmup}")
+    if "cuda" in (args.devices or []) and not torch.cuda.is_available():
+        parser.error(f"--devices cuda: torch {torch.__version__} sees no CUDA GPU")
     torch.set_num_threads(args.threads)
-    devices = [torch.device("cpu")] + ([torch.device("cuda")] if torch.cuda.is_available() else [])
+    names = args.devices or ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    devices = [torch.device(name) for name in names]
     load_before = os.getloadavg()
-    jobs = [(d, s, v) for d in devices for s in args.sizes for v in VARIANTS]
-    timings = [time_variant(label, views, size, device, warmup=args.warmup, repeats=args.repeats,
+    jobs = [(d, s, m, v) for d in devices for s in args.sizes for m in args.modes for v in VARIANTS]
+    timings = [time_variant(label, views, size, device, mode=mode, warmup=args.warmup, repeats=args.repeats,
                             budget_s=args.budget_s, paper_s=paper)
-               for device, size, (label, views, paper) in tqdm(jobs, desc="configurations")]
+               for device, size, mode, (label, views, paper) in tqdm(jobs, desc="configurations")]
     load_after = os.getloadavg()
     machine = [
         f"CPU: {cpu_model()}; {os.cpu_count()} logical CPUs; torch threads {args.threads}; torch {torch.__version__}",
-        f"GPU: {torch.cuda.get_device_name(0)}" if torch.cuda.is_available()
+        f"GPU: {torch.cuda.get_device_name(0)}; CUDA {torch.version.cuda}" if torch.cuda.is_available()
         else "GPU: none visible to torch (CUDA rows skipped)",
         f"load average (1 min) before / after: {load_before[0]:.2f} / {load_after[0]:.2f} "
         "(the CPU was shared with other jobs when the load exceeds the thread count)",
@@ -136,8 +168,10 @@ def main(argv: list[str] | None = None) -> None:
     ]
     command = " ".join([".venv/bin/python", "scripts/bench_runtime.py", *map(shlex.quote, sys.argv[1:] if argv is None else argv)])
     text = render(timings, command=command, machine=machine)
+    previous = args.out.read_text() if args.out.exists() else ""
+    kept = previous[previous.index(KEEP_MARKER):] if KEEP_MARKER in previous else ""
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    args.out.write_text(text + ("\n" + kept if kept else ""))
     print(text)
 
 

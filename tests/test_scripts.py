@@ -11,3 +11,43 @@ def test_bench_adapters_names_an_unknown_configuration():
                          capture_output=True, text=True)
     assert out.returncode == 2
     assert "unknown configuration(s) '4d_full nope'; valid: '4d_full cpu default'" in out.stderr
+
+
+def _bench_runtime():
+    """scripts/bench_runtime.py as a module, called in-process (a subprocess would re-import torch)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_runtime", ROOT / "scripts" / "bench_runtime.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_bench_runtime_refuses_a_missing_gpu_and_no_warmup(capsys):
+    import pytest
+    import torch
+
+    bench = _bench_runtime()
+    if not torch.cuda.is_available():
+        with pytest.raises(SystemExit) as exc:
+            bench.main(["--devices", "cuda"])
+        assert exc.value.code == 2 and "sees no CUDA GPU" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        bench.main(["--warmup", "0"])
+    assert exc.value.code == 2 and "--warmup must be at least 1, got 0" in capsys.readouterr().err
+
+
+def test_bench_runtime_modes_and_kept_notes(tmp_path):
+    """bf16 autocast runs (on the CPU here) and the hand-written notes below the marker survive."""
+    import torch
+
+    bench = _bench_runtime()
+    out_file = tmp_path / "runtime.md"
+    out_file.write_text(f"old table\n{bench.KEEP_MARKER}\n## GPU\nhand-written\n")
+    bench.main(["--threads", str(torch.get_num_threads()), "--devices", "cpu", "--sizes", "tiny", "--modes", "fp32",
+                "bf16", "--warmup", "1", "--repeats", "1", "--out", str(out_file)])
+    text = out_file.read_text()
+    assert "old table" not in text and text.endswith(f"{bench.KEEP_MARKER}\n## GPU\nhand-written\n")
+    rows = [line for line in text.splitlines() if line.startswith(("| root only", "| six views"))]
+    assert [row.split(" | ")[7] for row in rows] == ["fp32", "fp32", "bf16", "bf16"]
