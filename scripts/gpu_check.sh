@@ -63,14 +63,14 @@ if [ -n "${GL_DEBS:-}" ]; then
 fi
 
 step "3/5 synth_tiny into $WORK/data"
-timeout 150 "$PY" -m benchmark.cli generate data=synth_tiny paths.data="$WORK/data" workers=8 | tail -n 3
+timeout 120 "$PY" -m benchmark.cli generate data=synth_tiny paths.data="$WORK/data" workers=8 | tail -n 3
 
 step "4/5 304 steps of paper_scratch's recipe, copilot_4d_stv_full at size=paper, bf16"
-timeout 240 "$PY" -m benchmark.cli run model=copilot_4d_stv_full data=synth_tiny split=unseen_scenes \
+timeout 210 "$PY" -m benchmark.cli run model=copilot_4d_stv_full data=synth_tiny split=unseen_scenes \
     protocol=paper_scratch protocol.image_size=64 protocol.heatmap_sigma=2.0 protocol.batch_size=2 \
     protocol.max_epochs=19 trainer.accelerator=gpu trainer.precision=bf16-mixed \
     paths.data="$WORK/data" paths.runs="$WORK/runs" bootstrap.replicates=200
-train_dir=$(dirname "$(find "$WORK/runs" -name train.json | head -n 1)")
+train_dir=$(dirname "$(find "$WORK/runs" -name train.json -print -quit)")
 cp "$train_dir/train.json" "$train_dir/curves.png" "$OUT_DIR/"
 "$PY" - "$OUT_DIR/train.json" <<'PYEOF'
 import json
@@ -83,7 +83,7 @@ print("convergence:", json.dumps(record["convergence"]))
 PYEOF
 
 step "5/5 batch-1 latency at paper size (224 px): fp32, bf16 autocast, torch.compile + bf16"
-timeout 300 "$PY" scripts/bench_runtime.py --devices cuda --sizes paper --modes fp32 bf16 compile-bf16 \
+timeout 240 "$PY" scripts/bench_runtime.py --devices cuda --sizes paper --modes fp32 bf16 compile-bf16 \
     --warmup 3 --repeats 30 --budget-s 15 --out "$OUT_DIR/runtime_gpu.md"
 
 step "done in $((SECONDS - started)) s; results in $OUT_DIR"

@@ -18,6 +18,7 @@ from omegaconf import OmegaConf
 from baselines.common import SPACE_VIEW, TransformerAdapter, standardize
 from baselines.pretrained import STAGE_SOURCES, map_timesformer
 from benchmark.constants import NUM_FRAMES
+from benchmark.contract import validate_output
 from benchmark.cli import main
 from benchmark.errors import BenchmarkError
 from benchmark.registry import build_adapter, register_adapter
@@ -99,7 +100,7 @@ def vit_block(x: torch.Tensor, sd: dict, i: int) -> torch.Tensor:
     return x + mlp(ln(x, sd, f"blocks.{i}.norm2"), sd, i)
 
 
-def divided_block(x: torch.Tensor, sd: dict, i: int, *, frames: int) -> torch.Tensor:
+def divided_block(x: torch.Tensor, sd: dict, i: int) -> torch.Tensor:
     """vit.py ``Block`` for divided_space_time without the cls token: x ``[B, T, N, D]``."""
     b, t, n, d = x.shape
     xt = x.permute(0, 2, 1, 3).reshape(b * n, t, d)
@@ -182,7 +183,7 @@ def test_divided_on_one_view_is_timesformer_without_cls(pyth):
         time = sd["time_embed"][0, [0, 1, 3, 4, 6]]
         ref = torch.stack([patch_tokens(std[:, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1) + adapter.pos_view[0]
         for i in range(2):
-            ref = divided_block(ref, sd, i, frames=NUM_FRAMES)
+            ref = divided_block(ref, sd, i)
     close(seen[0][:, 0], ln(ref, sd, "norm"))
     # The views stage reads the temporal attention's q/k/v and norm, so it learns from that start.
     torch.testing.assert_close(adapter.blocks[1].attns[0].qkv.weight, sd["blocks.1.temporal_attn.qkv.weight"])
@@ -205,6 +206,9 @@ def test_views_axis_and_new_parts_keep_their_own_initialisation(pyth):
     assert {n for n in report.unused if n.startswith("model.blocks.2.")} == {f"model.{k}" for k in timesformer_state() if k.startswith("blocks.2.")}
     assert "model.blocks.0.temporal_fc.weight" in report.unused
     assert "loaded 30 tensors" in report.summary() and "model.blocks.* x36" in report.summary()
+    out = adapter(torch.rand(2, 6, NUM_FRAMES, 3, 32, 32))                     # six views still run
+    validate_output(out, adapter_name="copilot_4d_stv_full", batch_size=2, num_views=6, num_frames=NUM_FRAMES,
+                    image_size=32, expects_map=True)
 
 
 def test_depth_first_layer_is_the_sum_over_rgb(pyth):
