@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from baselines.common import (ACROSS_TIME, ACROSS_VIEWS, SPACE_TIME, SPACE_VIEW, WITHIN_FRAME,
+from baselines.common import (ACROSS_TIME, ACROSS_VIEWS, INPUT_STATS, SPACE_TIME, SPACE_VIEW, WITHIN_FRAME,
                               TransformerAdapter)
 from baselines.time2col import Time2Col
 from benchmark.constants import NUM_FRAMES
@@ -31,6 +31,10 @@ from benchmark.errors import BenchmarkError
 #: Heads of the public TimeSformer-B (width 768, head dim 64); the files do not record it.
 TIMESFORMER_HEADS = 12
 TIMESFORMER_WIDTH = 768
+#: Per-RGB-channel (mean, std) each family was trained on: TimeSformer's config defaults
+#: (DATA.MEAN, DATA.STD) and torchvision's ImageNet normalisation.
+TIMESFORMER_INPUT = ((0.45, 0.45, 0.45), (0.225, 0.225, 0.225))
+IMAGENET_INPUT = ((0.485, 0.456, 0.406), (0.229, 0.224, 0.225))
 #: Which pretrained attention feeds each attention stage (a tuple of einops patterns, see
 #: baselines/common.py) and why (docs/adapters.md, "Pretrained weights"):
 #: - "spatial" (``attn``, ``norm1``): attention over the patches of one or more frames. Joint
@@ -180,15 +184,29 @@ class _Plan:
                           unused=[self.name(k) for k in self.state if k not in self.used], notes=list(self.notes))
 
 
-def _first_layer(plan: _Plan, key: str, target: str, *, modality: str) -> None:
-    """RGB first-layer weights as they are, or summed over the three channels for depth (the paper's rule)."""
-    weight = plan.raw(key, needed_for=target)
+def _first_layer(plan: _Plan, key: str, target: str, *, modality: str, input_norm: bool,
+                 trained_on: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
+    """The first layer (``key`` + ``.weight`` / ``.bias`` -> ``target`` + the same). Depth: the weight
+    summed over the three RGB channels (the paper's rule). RGB: rescaled so that on this adapter's
+    input (``standardize`` with ``INPUT_STATS``, or raw [0, 1] without ``input_norm``) the layer
+    computes what it computed on the input normalised as in pretraining (``trained_on``): with
+    x = s z + m, (x - m0) / s0 = (s / s0) z + (m - m0) / s0. Exact for a layer without padding (the
+    patch embedding); a padded conv differs on its one-pixel border, where zeros meant x = m0."""
+    weight = plan.raw(f"{key}.weight", needed_for=f"{target}.weight")
     if weight.dim() != 4 or weight.shape[1] != 3:
-        raise plan.refuse(f"{plan.name(key)} has shape {list(weight.shape)}, expected [out, 3, kh, kw] (RGB input)")
+        raise plan.refuse(f"{plan.name(key)}.weight has shape {list(weight.shape)}, expected [out, 3, kh, kw] (RGB input)")
     if modality == "depth":
-        plan.put(target, weight.sum(dim=1, keepdim=True), f"{plan.name(key)} summed over RGB")
-    else:
-        plan.put(target, weight, plan.name(key))
+        plan.put(f"{target}.weight", weight.sum(dim=1, keepdim=True), f"{plan.name(key)}.weight summed over RGB")
+        plan.copy(f"{target}.bias", f"{key}.bias")
+        return
+    plan.check(f"{plan.name(key)}.weight", weight.shape, f"{target}.weight")
+    bias = plan.take(f"{key}.bias", like=f"{target}.bias")
+    mean, std = INPUT_STATS["rgb"] if input_norm else (0.0, 1.0)
+    mean0, std0 = (torch.tensor(v, dtype=weight.dtype) for v in trained_on)
+    how = f" rescaled from (x - {list(trained_on[0])}) / {list(trained_on[1])} to this adapter's input"
+    plan.put(f"{target}.weight", weight * (std / std0)[None, :, None, None], f"{plan.name(key)}.weight{how}")
+    shift = (weight * ((mean - mean0) / std0)[None, :, None, None]).sum(dim=(1, 2, 3))
+    plan.put(f"{target}.bias", bias + shift, f"{plan.name(key)}.bias{how}")
 
 
 def _space_embedding(plan: _Plan, grid: int) -> None:
@@ -271,8 +289,8 @@ def map_timesformer(adapter: TransformerAdapter, state: dict[str, Tensor], *, pr
     blocks = sum(1 for k in state if re.fullmatch(r"blocks\.\d+\.attn\.qkv\.weight", k))
     if blocks < cfg.depth:
         raise plan.refuse(f"it has {blocks} blocks, the adapter needs {cfg.depth}")
-    _first_layer(plan, "patch_embed.proj.weight", "patch_embed.weight", modality=adapter.modality)
-    plan.copy("patch_embed.bias", "patch_embed.proj.bias")
+    _first_layer(plan, "patch_embed.proj", "patch_embed", modality=adapter.modality, input_norm=cfg.input_norm,
+                 trained_on=TIMESFORMER_INPUT)
     _space_embedding(plan, adapter.grid)
     _time_embedding(plan)
     for stage, patterns in enumerate(adapter.STAGES):
@@ -292,8 +310,6 @@ def map_timesformer(adapter: TransformerAdapter, state: dict[str, Tensor], *, pr
                           f"{TIMESFORMER_WIDTH // TIMESFORMER_HEADS} dims; this adapter has {cfg.heads} of "
                           f"{cfg.dim // cfg.heads}, so the loaded q/k/v are regrouped into other heads "
                           f"(model.options.heads={TIMESFORMER_HEADS} keeps the pretrained heads)")
-    if not cfg.input_norm:
-        plan.notes.append("input_norm is off, but the pretrained patch embedding expects (x - 0.45) / 0.225 input")
     return plan.apply()
 
 
@@ -355,11 +371,12 @@ def map_vgg(adapter: Time2Col, state: dict[str, Tensor], *, prefix: str, source:
         for conv_index, (conv, bn) in zip(file_stage, stage):
             key = f"features.{conv_index}"
             if first:
-                _first_layer(plan, f"{key}.weight", f"cnn.{conv}.weight", modality=adapter.modality)
+                _first_layer(plan, key, f"cnn.{conv}", modality=adapter.modality, input_norm=adapter.cfg.input_norm,
+                             trained_on=IMAGENET_INPUT)
                 first = False
             else:
                 plan.copy(f"cnn.{conv}.weight", f"{key}.weight")
-            plan.copy(f"cnn.{conv}.bias", f"{key}.bias")
+                plan.copy(f"cnn.{conv}.bias", f"{key}.bias")
             if batch_norm:
                 for field in BN_FIELDS:
                     plan.copy(f"cnn.{bn}.{field}", f"features.{conv_index + 1}.{field}")

@@ -112,9 +112,14 @@ def divided_block(x: torch.Tensor, sd: dict, i: int) -> torch.Tensor:
     return x + mlp(ln(x, sd, f"blocks.{i}.norm2"), sd, i)
 
 
+def kinetics_norm(frames: torch.Tensor) -> torch.Tensor:
+    """TimeSformer's input normalisation (config DATA.MEAN 0.45, DATA.STD 0.225 per channel)."""
+    return (frames - 0.45) / 0.225
+
+
 def patch_tokens(frames: torch.Tensor, sd: dict) -> torch.Tensor:
-    """``frames [B, C, H, W]`` (standardised) -> ``[B, N, D]`` with the spatial position embedding."""
-    x = F.conv2d(frames, sd["patch_embed.proj.weight"], sd["patch_embed.proj.bias"], stride=PATCH)
+    """``frames [B, 3, H, W]`` in [0, 1] -> ``[B, N, D]`` with the spatial position embedding."""
+    x = F.conv2d(kinetics_norm(frames), sd["patch_embed.proj.weight"], sd["patch_embed.proj.bias"], stride=PATCH)
     return x.flatten(2).transpose(1, 2) + sd["pos_embed"][0, 1:]
 
 
@@ -131,19 +136,22 @@ def close(a: torch.Tensor, b: torch.Tensor) -> None:
 
 # --- the weights land where they should -----------------------------------------------------------------
 
-def test_full_stv_on_one_view_and_one_frame_is_the_plain_vit(pyth):
+@pytest.mark.parametrize("input_norm", [True, False])
+def test_full_stv_on_one_view_and_one_frame_is_the_plain_vit(pyth, input_norm):
     """One view, one frame: both aggregations (space-view, space-time) are the frame's spatial
-    attention, and the halved W_O makes their sum the pretrained block exactly."""
+    attention, and the halved W_O makes their sum the pretrained block exactly. The patch
+    embedding is rescaled so the adapter's own input standardisation (or none) feeds it what
+    TimeSformer's normalisation did."""
     path, sd = pyth
-    adapter = tiny("copilot_4d_stv_full").eval()
+    adapter = tiny("copilot_4d_stv_full", input_norm=input_norm).eval()
     report = adapter.load_init(path)
     frames = torch.rand(2, 1, NUM_FRAMES, 3, 32, 32)
     with torch.no_grad():
-        x = adapter.embed(standardize(frames, "rgb"))[:, :, :1]       # frame 0 with its own embeddings
+        x = adapter.embed(standardize(frames, "rgb") if input_norm else frames)[:, :, :1]  # frame 0, its embeddings
         for block in adapter.blocks:
             x = block(x)
         ours = adapter.norm(x)[:, 0, 0]
-        ref = patch_tokens(standardize(frames[:, 0, 0], "rgb"), sd) + sd["time_embed"][0, 0] + adapter.pos_view[0]
+        ref = patch_tokens(frames[:, 0, 0], sd) + sd["time_embed"][0, 0] + adapter.pos_view[0]
         for i in range(2):
             ref = vit_block(ref, sd, i)
         close(ours, ln(ref, sd, "norm"))
@@ -160,9 +168,8 @@ def test_joint_space_time_on_one_view_is_the_joint_vit(pyth):
     frames = torch.rand(2, 1, NUM_FRAMES, 3, 32, 32)
     with torch.no_grad():
         adapter(frames)
-        std = standardize(frames[:, 0], "rgb")
         time = sd["time_embed"][0, [0, 1, 3, 4, 6]]
-        ref = torch.cat([patch_tokens(std[:, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1) + adapter.pos_view[0]
+        ref = torch.cat([patch_tokens(frames[:, 0, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1) + adapter.pos_view[0]
         for i in range(2):
             ref = vit_block(ref, sd, i)
     close(seen[0][:, 0].flatten(1, 2), ln(ref, sd, "norm"))
@@ -179,9 +186,8 @@ def test_divided_on_one_view_is_timesformer_without_cls(pyth):
     frames = torch.rand(2, 1, NUM_FRAMES, 3, 32, 32)
     with torch.no_grad():
         adapter(frames)
-        std = standardize(frames[:, 0], "rgb")
         time = sd["time_embed"][0, [0, 1, 3, 4, 6]]
-        ref = torch.stack([patch_tokens(std[:, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1) + adapter.pos_view[0]
+        ref = torch.stack([patch_tokens(frames[:, 0, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1) + adapter.pos_view[0]
         for i in range(2):
             ref = divided_block(ref, sd, i)
     close(seen[0][:, 0], ln(ref, sd, "norm"))
@@ -297,14 +303,15 @@ def small_time2col(**kw):
     return build_adapter("time2col", **options)
 
 
-def vgg_features(x: torch.Tensor, sd: dict, layout: list) -> torch.Tensor:
-    """torchvision VGG-bn ``features`` in eval mode."""
+def vgg_features(x: torch.Tensor, sd: dict, layout: list, *, after_first_conv: bool = False) -> torch.Tensor:
+    """torchvision VGG-bn ``features`` in eval mode (from the first conv's output when ``after_first_conv``)."""
     index = 0
     for v in layout:
         if v == "M":
             x, index = F.max_pool2d(x, 2), index + 1
             continue
-        x = F.conv2d(x, sd[f"features.{index}.weight"], sd[f"features.{index}.bias"], padding=1)
+        if not (after_first_conv and index == 0):
+            x = F.conv2d(x, sd[f"features.{index}.weight"], sd[f"features.{index}.bias"], padding=1)
         bn = f"features.{index + 1}"
         x = F.relu(F.batch_norm(x, sd[f"{bn}.running_mean"], sd[f"{bn}.running_var"], sd[f"{bn}.weight"],
                                 sd[f"{bn}.bias"], training=False))
@@ -318,9 +325,17 @@ def test_time2col_conv_stack_is_the_vgg13_bn_features(tmp_path):
     torch.save(sd, tmp_path / "vgg13_bn.pth")
     adapter = small_time2col().eval()
     report = adapter.load_init(tmp_path / "vgg13_bn.pth")
-    x = standardize(torch.rand(3, 3, 32, 32), "rgb")
+    x = torch.rand(3, 3, 32, 32)
+    mean, std = (torch.tensor(v)[:, None, None] for v in ((0.485, 0.456, 0.406), (0.229, 0.224, 0.225)))
     with torch.no_grad():
-        torch.testing.assert_close(adapter.cnn(x), vgg_features(x, sd, VGG13), rtol=1e-4, atol=1e-5)
+        # The first conv on this adapter's standardised input = the file's on ImageNet-normalised input,
+        # except on the one-pixel border, where zero padding stands for another pixel value.
+        first = F.conv2d((x - mean) / std, sd["features.0.weight"], sd["features.0.bias"], padding=1)
+        ours = adapter.cnn[0](standardize(x, "rgb"))
+        torch.testing.assert_close(ours[..., 1:-1, 1:-1], first[..., 1:-1, 1:-1], rtol=1e-4, atol=1e-5)
+        assert not torch.allclose(ours[..., 0, :], first[..., 0, :], atol=1e-3)
+        torch.testing.assert_close(adapter.cnn[1:](first), vgg_features(first, sd, VGG13, after_first_conv=True),
+                                   rtol=1e-4, atol=1e-5)
     assert len(report.loaded) == 10 * 6 and not report.notes                   # 10 convs: conv + 4 bn tensors each
     assert {n.split(".")[0] for n in report.new} == {"cnn", "frame_mlp", "head"}  # num_batches_tracked, MLP, head
     assert all(n.endswith("num_batches_tracked") for n in report.new if n.startswith("cnn."))
@@ -431,7 +446,7 @@ def test_joint_space_time_files_fit_only_the_variants_without_temporal_attention
         tiny("copilot_4d_stv_div").load_init(path)
 
 
-def test_an_unmapped_attention_stage_and_raw_inputs(pyth):
+def test_an_unmapped_attention_stage_is_refused(pyth):
     class SpaceViewOnly(TransformerAdapter):
         NAME = "space_view_only"
         STAGES = ((SPACE_VIEW,),)
@@ -441,8 +456,6 @@ def test_an_unmapped_attention_stage_and_raw_inputs(pyth):
     with pytest.raises(BenchmarkError, match=r"no pretrained attention is mapped to attention stage 0 "
                                              r"\('\(b t\) h \(v n\) d',\); mapped stages:"):
         adapter.load_init(pyth[0])
-    report = tiny("copilot_3d_st", input_norm=False).load_init(pyth[0])
-    assert report.notes == ["input_norm is off, but the pretrained patch embedding expects (x - 0.45) / 0.225 input"]
 
 
 # --- the harness: model.init, protocol=paper -------------------------------------------------------------
