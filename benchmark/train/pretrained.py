@@ -9,7 +9,6 @@ starts from its standard file (``INIT_FILE``) in ``paths.pretrained``.
 from __future__ import annotations
 
 import functools
-import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
+from benchmark.atomic import sha256_file
 from benchmark.errors import BenchmarkError
 
 
@@ -33,12 +33,9 @@ class InitFile:
 
 @functools.lru_cache(maxsize=8)
 def _sha256(path: Path, size: int, mtime_ns: int) -> str:
-    """Hash of a (large) file, cached per path, size and modification time within a process."""
-    digest = hashlib.sha256()
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
+    """``sha256_file`` cached per path, size and modification time: a run hashes its (large) init
+    file when it names the run folder and again when it trains."""
+    return sha256_file(path)
 
 
 def file_sha256(path: Path) -> str:
