@@ -17,6 +17,7 @@ from benchmark.sim.cameras import camera_poses, cameras_mjcf
 from benchmark.sim.gl import import_mujoco
 from benchmark.sim.motion import WalkParams, Walker
 from benchmark.sim.record import ScenePlan
+from benchmark.sim.render import RGBDRenderer
 from benchmark.sim.scenes import scene_mjcf
 
 mujoco = import_mujoco()
@@ -53,7 +54,7 @@ class SceneSim:
         self.is_part[self.part_geoms] = True
         self.option = mujoco.MjvOption()
         self.option.geomgroup[BODY_GROUP] = 0
-        self._renderer = None
+        self._renderer: RGBDRenderer | None = None
         self._body: BodyShape | None = None
 
     def _resize_body(self, radius: np.ndarray, half: np.ndarray) -> None:
@@ -91,20 +92,10 @@ class SceneSim:
     def render(self, cam_pos: np.ndarray, cam_xmat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """([V, H, W, 3] uint8 RGB, [V, H, W] float32 depth in metres) from the given camera poses."""
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
-        r, d = self._renderer, self.data
-        d.cam_xpos[:] = cam_pos
-        d.cam_xmat[:] = cam_xmat.reshape(len(VIEWS), 9)
-        size = self.image_size
-        rgb = np.empty((len(VIEWS), size, size, 3), np.uint8)
-        depth = np.empty((len(VIEWS), size, size), np.float32)
-        for v in range(len(VIEWS)):
-            r.update_scene(d, camera=v, scene_option=self.option)
-            rgb[v] = r.render()
-            r.enable_depth_rendering()
-            depth[v] = r.render()
-            r.disable_depth_rendering()
-        return rgb, depth
+            self._renderer = RGBDRenderer(self.model, self.image_size, self.option)
+        self.data.cam_xpos[:] = cam_pos
+        self.data.cam_xmat[:] = cam_xmat.reshape(len(VIEWS), 9)
+        return self._renderer.render(self.data)
 
     def close(self) -> None:
         """Free the GL context now (the renderer's __del__ prints EGL errors at exit otherwise)."""
