@@ -24,6 +24,8 @@ from benchmark.errors import BenchmarkError
 
 GENERATOR_FILE = "generator.json"
 Simulate = Callable[[Any, int], Any]
+#: Scenes this run finishes (at least one per worker) before ``generate`` says how long the rest will take.
+ETA_AFTER_SCENES = 3
 
 
 def scene_dir_name(index: int) -> str:
@@ -49,6 +51,18 @@ def _build_scene(args: tuple[Any, int, str, Simulate | None]) -> tuple[int, floa
     result = sim(config, index)
     fmt.write_scene(result, Path(scenes_root) / scene_dir_name(index))
     return index, time.perf_counter() - t0
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
+def expected_time_line(name: str, done: int, todo: int, elapsed: float) -> str:
+    """The wait ahead, from the ``done`` of ``todo`` scenes this run finished in ``elapsed`` seconds
+    (rough: scenes differ in how many windows they render)."""
+    left = elapsed / done * (todo - done)
+    return (f"{name}: {done} of {todo} scenes took {_minutes(elapsed)}; expected total about "
+            f"{_minutes(elapsed + left)}, about {_minutes(left)} remaining")
 
 
 def _check_same_generator(stored: dict[str, Any] | None, config: dict[str, Any], *, problem: str,
@@ -103,17 +117,24 @@ def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tup
             shutil.rmtree(stale)
     todo = [i for i in indices if not (scenes_root / scene_dir_name(i)).is_dir()]
     jobs = [(config, i, str(scenes_root), simulate) for i in todo]
-    bar = tqdm(total=len(indices), initial=len(indices) - len(todo), desc=f"simulate {cfg.get('name', '')}",
-               unit="scene", disable=not progress)
+    desc = f"simulate {cfg.get('name', '')}"
+    bar = tqdm(total=len(indices), initial=len(indices) - len(todo), desc=desc, unit="scene", disable=not progress)
+    t0, tell_after = time.perf_counter(), max(ETA_AFTER_SCENES, workers)
+
+    def finished(done: int) -> None:
+        bar.update()
+        if progress and done == tell_after < len(jobs):
+            bar.write(expected_time_line(desc, done, len(jobs), time.perf_counter() - t0))
+
     if workers == 1 or len(jobs) <= 1:
-        for job in jobs:
+        for done, job in enumerate(jobs, 1):
             _build_scene(job)
-            bar.update()
+            finished(done)
     else:
         # spawn: a fresh interpreter per worker, so each sets MUJOCO_GL before mujoco/EGL load.
         with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-            for _ in pool.imap_unordered(_build_scene, jobs):
-                bar.update()
+            for done, _ in enumerate(pool.imap_unordered(_build_scene, jobs), 1):
+                finished(done)
     bar.close()
     if shard is not None:
         return out_dir

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from benchmark.data.format import ARRAYS, META_FILE, open_dataset
-from benchmark.data.generate import generate_dataset, merge_shards
+from benchmark.data.generate import ETA_AFTER_SCENES, expected_time_line, generate_dataset, merge_shards
 from benchmark.errors import BenchmarkError
 
 from .fake_sim import FakeConfig, fake_simulate
@@ -136,3 +136,26 @@ def test_duplicate_sequence_ids_refused(tmp_path: Path) -> None:
 
     with pytest.raises(BenchmarkError, match="duplicate sample id 'scene_0000_seq_000_w00' .*must be unique"):
         _gen(tmp_path / "a", simulate=sim)
+
+
+def test_expected_time_line() -> None:
+    assert expected_time_line("simulate x", 3, 40, 60.0) == \
+        "simulate x: 3 of 40 scenes took 60 s; expected total about 13 min, about 12 min remaining"
+    assert expected_time_line("simulate x", 3, 4, 30.0) == \
+        "simulate x: 3 of 4 scenes took 30 s; expected total about 40 s, about 10 s remaining"
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_generate_prints_its_expected_time_once(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                workers: int) -> None:
+    config = dataclasses.replace(CFG, num_scenes=ETA_AFTER_SCENES + 1)
+    generate_dataset(config, tmp_path / "a", workers=workers, simulate=fake_simulate)
+    lines = [line for line in capsys.readouterr().out.splitlines() if "expected total" in line]
+    n = ETA_AFTER_SCENES
+    assert len(lines) == 1 and lines[0].startswith(f"simulate fake_tiny: {n} of {n + 1} scenes took")
+
+
+def test_no_expected_time_when_the_first_scenes_are_all(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    config = dataclasses.replace(CFG, num_scenes=ETA_AFTER_SCENES)
+    generate_dataset(config, tmp_path / "a", simulate=fake_simulate)
+    assert "expected total" not in capsys.readouterr().out
