@@ -51,3 +51,9 @@ def test_bench_runtime_modes_and_kept_notes(tmp_path):
     assert "old table" not in text and text.endswith(f"{bench.KEEP_MARKER}\n## GPU\nhand-written\n")
     rows = [line for line in text.splitlines() if line.startswith(("| root only", "| six views"))]
     assert [row.split(" | ")[7] for row in rows] == ["fp32", "fp32", "bf16", "bf16"]
+
+
+def test_bench_sim_needs_a_run():
+    out = subprocess.run([sys.executable, "scripts/bench_sim.py", "--repeat", "0"], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and "--repeat must be at least 1, got 0" in out.stderr
