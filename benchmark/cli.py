@@ -27,6 +27,7 @@ USAGE = """usage: copilot-bench <command> [key=value ...]
 commands:
   run              train (or reuse) and evaluate:  run model=<adapter> split=unseen_motions|unseen_scenes
   generate         build a synthetic dataset:      generate data=synth_small [workers=2] [shard=k/n] [merge=true]
+  verify           re-hash every file of a dataset:  verify data=<tier>
   show             sample pictures:                show data=<tier> sample=<sample_id> [out=DIR]
   export-official  write the authors' layout:      export-official data=<tier> out=DIR
   import-official  read the authors' layout:       import-official DIR name=NAME
@@ -155,6 +156,15 @@ def _open(cfg):
     return open_dataset(resolve_data_root(cfg.paths.data) / cfg.data.name)
 
 
+def _cmd_verify(cfg) -> None:
+    from benchmark.data.format import open_dataset
+    from benchmark.data.paths import resolve_data_root
+
+    ds = open_dataset(resolve_data_root(cfg.paths.data) / cfg.data.name, verify=True)
+    print(f"ok: {ds.path}: every file matches dataset.json and the last check "
+          f"(labels sha256 {ds.labels_sha256[:12]}, frames sha256 {ds.frames_sha256[:12]})")
+
+
 def _cmd_show(cfg) -> None:
     from benchmark.data.show import show_sample
 
@@ -245,8 +255,8 @@ def _lazy(module: str, attr: str) -> Callable:
 
 
 COMMANDS: dict[str, Callable] = {
-    "run": _cmd_run, "generate": _cmd_generate, "show": _cmd_show, "export-official": _cmd_export,
-    "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate, "score": _cmd_score,
+    "run": _cmd_run, "generate": _cmd_generate, "verify": _cmd_verify, "show": _cmd_show,
+    "export-official": _cmd_export, "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate, "score": _cmd_score,
     "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
     "avoid": _lazy("benchmark.avoid.command", "avoid_command"),
     "predict": _lazy("benchmark.video.predict", "predict_command"),

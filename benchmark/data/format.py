@@ -7,7 +7,6 @@ verified on demand against the content hashes it records.
 from __future__ import annotations
 
 import base64
-import hashlib
 import json
 import os
 import shutil
@@ -22,6 +21,8 @@ import pandas as pd
 
 from benchmark.atomic import atomic_write_json, read_json
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
+from benchmark.data.integrity import (CHECKED, check_contents, combined_sha256, file_sha256, frame_digests,
+                                      labels_sha256, write_record)
 from benchmark.data.stats import whole_statistics
 from benchmark.errors import ID_LIST_LIMIT, BenchmarkError, unknown_name
 from benchmark.sim.record import FurnitureItem, SceneResult, ScenePlan
@@ -40,12 +41,10 @@ ARRAYS: dict[str, np.dtype] = {
     "cam_xmat": np.dtype(np.float32),   # [N, V, T, 3, 3]
     "map_pixels": np.dtype(np.int32),   # [M, 4] (view, frame, y, x)
 }
-FRAME_ARRAYS = ("rgb", "depth")
 #: Per-sequence arrays kept in sequences.npz under "<sequence_id>/<key>".
 SEQUENCE_KEYS = ("trans", "root_orient", "joints", "contact_points")
 SCENE_META = "scene.json"
 DEPTH_SCALE = 1000.0  # stored depth unit: millimetres
-_HASH_CHUNK = 1 << 24
 
 
 def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
@@ -139,53 +138,15 @@ def write_scene(result: SceneResult, scene_dir: Path) -> None:
     os.rename(tmp, scene_dir)
 
 
-# ----------------------------------------------------------------------------- hashing
-
-def _hash_array_file(h: "hashlib._Hash", arr: np.ndarray) -> None:
-    flat = arr.reshape(-1) if arr.size else arr
-    view = flat.view(np.uint8) if flat.size else np.zeros(0, np.uint8)
-    for i in range(0, view.size, _HASH_CHUNK):
-        h.update(view[i: i + _HASH_CHUNK].tobytes())
-
-
-#: Columns of the labels hash: physics-only, so a split stays valid on a machine whose renderer
-#: differs in the last bit; map pixels and their offsets depend on rendered depth and are hashed
-#: with the frames.
-LABEL_COLUMNS = ["sample_id", "scene_id", "sequence_id", "window_index", "start_step", "col", "joint",
-                 "collision_step"]
-
-
-def labels_sha256(windows: pd.DataFrame) -> str:
-    """Hash of the window labels: a canonical JSON of LABEL_COLUMNS of the windows table."""
-    records = []
-    for row in windows[LABEL_COLUMNS].itertuples(index=False):
-        rec = list(row)
-        rec[6] = [int(x) for x in rec[6]]
-        rec[7] = None if pd.isna(rec[7]) else int(rec[7])
-        records.append([x if isinstance(x, (str, list)) or x is None else int(x) for x in rec])
-    return hashlib.sha256(json.dumps(records, separators=(",", ":")).encode()).hexdigest()
-
-
-def frames_sha256(arrays: dict[str, np.ndarray], windows: pd.DataFrame) -> str:
-    """Hash of everything rendered: rgb, depth, map pixels and their per-window offsets."""
-    h = hashlib.sha256()
-    for name in (*FRAME_ARRAYS, "map_pixels"):
-        h.update(f"{name}{arrays[name].shape}".encode())
-        _hash_array_file(h, arrays[name])
-    for col in ("map_start", "map_count"):
-        h.update(np.ascontiguousarray(windows[col].to_numpy(), dtype=np.int64).tobytes())
-    return h.hexdigest()
-
-
-def combined_sha256(labels: str, frames: str) -> str:
-    return hashlib.sha256(f"labels:{labels};frames:{frames}".encode()).hexdigest()
-
-
 # ----------------------------------------------------------------------------- assembly
 
+#: Columns of windows.parquet, in file order.
+WINDOW_COLUMNS = ("sample_id", "scene_id", "sequence_id", "window_index", "start_step", "col", "joint",
+                  "collision_step", "map_start", "map_count")
+
+
 def _windows_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
-    df = pd.DataFrame(rows, columns=["sample_id", "scene_id", "sequence_id", "window_index", "start_step", "col",
-                                     "joint", "collision_step", "map_start", "map_count"])
+    df = pd.DataFrame(rows, columns=list(WINDOW_COLUMNS))
     for c in ("window_index", "start_step", "col", "map_count"):
         df[c] = df[c].astype("int32")
     df["map_start"] = df["map_start"].astype("int64")
@@ -246,12 +207,14 @@ def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dic
         np.savez(fh, **seq_arrays)
     target(SCENES_FILE).write_text(json.dumps(plans, sort_keys=True))
     labels = labels_sha256(windows)
-    frames = frames_sha256(arrays, windows)
+    frames, digests = frame_digests(arrays, windows, tuple(ARRAYS))
     shapes = {k: list(v.shape) for k, v in arrays.items()}
     statistics = whole_statistics(windows, arrays["map_pixels"])
     del arrays
     for tmp, final in tmp_names:
         os.replace(tmp, final)
+    digests.update({n: file_sha256(out_dir / n) for n in CHECKED if n not in ARRAYS})
+    write_record(out_dir, frames=frames, digests=digests, windows=windows)  # before dataset.json: a check's cache
     meta = {
         "name": name, "format_version": FORMAT_VERSION, "generator": generator, "seed": seed,
         "counts": {"scenes": len(plans), "sequences": len(sequences), "windows": len(windows),
@@ -287,6 +250,10 @@ class Dataset:
     cam_pos: np.ndarray
     cam_xmat: np.ndarray
     map_pixels: np.ndarray
+    #: Recomputed from windows.parquet when the dataset was opened (and equal to dataset.json's).
+    labels_sha256: str
+    #: dataset.json's frames hash, re-checked for every file that changed since the last check.
+    frames_sha256: str
     _plans: dict[str, ScenePlan] | None = field(default=None, repr=False)
 
     @property
@@ -294,8 +261,9 @@ class Dataset:
         return str(self.meta["name"])
 
     @property
-    def labels_sha256(self) -> str:
-        return str(self.meta["sha256"]["labels"])
+    def dataset_sha256(self) -> str:
+        """The combined hash of the two checked ones (not dataset.json's copy)."""
+        return combined_sha256(self.labels_sha256, self.frames_sha256)
 
     @property
     def image_size(self) -> tuple[int, int]:
@@ -354,8 +322,37 @@ def _read_parquet(path: Path) -> pd.DataFrame:
         raise BenchmarkError(f"corrupt dataset file {path}: {str(e).splitlines()[0]}") from None
 
 
-def open_dataset(path: Path | str, *, verify: bool = False) -> Dataset:
-    """Open a finished dataset; cheap consistency checks always, content hashes with ``verify``."""
+#: dataset.json fields an open reads, by section.
+META_FIELDS = {"name": None, "shapes": tuple(ARRAYS), "counts": ("windows", "sequences"), "sha256": ("labels", "frames")}
+
+
+def _check_meta(meta: dict[str, Any], path: Path) -> None:
+    """The dataset.json fields an open uses exist, so a damaged file is named instead of a KeyError."""
+    for key, inner in META_FIELDS.items():
+        value = meta.get(key)
+        missing = [key] if value is None else [f"{key}.{k}" for k in inner or () if k not in value]
+        if missing:
+            raise BenchmarkError(f"corrupt dataset file {path}: missing {', '.join(missing)}")
+
+
+def _check_rows(path: Path, table: pd.DataFrame, meta: dict[str, Any], what: str, columns: list[str]) -> None:
+    """A table has its columns and the row count dataset.json records (a dropped row is named here,
+    not later as an array of the wrong length)."""
+    missing = [c for c in columns if c not in table.columns]
+    if missing:
+        raise BenchmarkError(f"corrupt dataset file {path}: missing column(s) {', '.join(missing)}")
+    if len(table) != int(meta["counts"][what]):
+        raise BenchmarkError(f"corrupt dataset file {path}: {len(table)} rows, dataset.json counts "
+                             f"{meta['counts'][what]} {what}")
+
+
+def open_dataset(path: Path | str, *, verify: bool = False, check_files: bool = True) -> Dataset:
+    """Open a finished dataset and check it: structure, the labels hash (recomputed on every open)
+    and every data file that changed since its last check (``verify``: all of them, every byte).
+
+    ``check_files=False`` skips the files (labels are still checked): for a DataLoader worker
+    reopening a dataset its parent process has just checked.
+    """
     path = Path(path)
     if not path.is_dir():
         raise BenchmarkError(f"dataset folder not found: {path}")
@@ -363,14 +360,17 @@ def open_dataset(path: Path | str, *, verify: bool = False) -> Dataset:
         state = "half-written (generation unfinished; rerun it to resume)" if any(path.iterdir()) else "empty"
         raise BenchmarkError(f"dataset {path} is {state}: {path / META_FILE} is missing")
     meta = read_json(path / META_FILE, what="dataset file")
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise BenchmarkError(f"{path / META_FILE}: format version {meta.get('format_version')!r}, "
-                             f"this code reads {FORMAT_VERSION}")
+    if not isinstance(meta, dict) or meta.get("format_version") != FORMAT_VERSION:
+        version = meta.get("format_version") if isinstance(meta, dict) else None
+        raise BenchmarkError(f"{path / META_FILE}: format version {version!r}, this code reads {FORMAT_VERSION}")
+    _check_meta(meta, path / META_FILE)
     leftovers = sorted(p.name for p in path.glob("*.tmp"))
     if leftovers:
         raise BenchmarkError(f"dataset {path} has unfinished temporary file {path / leftovers[0]}")
     windows = _read_parquet(path / WINDOWS_FILE)
     sequences = _read_parquet(path / SEQUENCES_FILE)
+    _check_rows(path / WINDOWS_FILE, windows, meta, "windows", [*WINDOW_COLUMNS])
+    _check_rows(path / SEQUENCES_FILE, sequences, meta, "sequences", ["scene_id", "sequence_id"])
     arrays = {name: _load_array(path / f"{name}.npy", name) for name in ARRAYS}
     n = len(windows)
     for name, arr in arrays.items():
@@ -380,21 +380,15 @@ def open_dataset(path: Path | str, *, verify: bool = False) -> Dataset:
                                  f"expected {expected} for {n} windows")
     if n and int((windows["map_start"] + windows["map_count"]).max()) > arrays["map_pixels"].shape[0]:
         raise BenchmarkError(f"corrupt dataset file {path / WINDOWS_FILE}: map offsets beyond map_pixels.npy")
-    ds = Dataset(path=path, meta=meta, windows=windows, sequences=sequences, **arrays)
-    if verify:
-        verify_dataset(ds)
-    return ds
-
-
-def verify_dataset(ds: Dataset) -> None:
-    """Recompute the label and frame hashes (reads every byte) and compare with dataset.json."""
-    expected = ds.meta["sha256"]
-    labels = labels_sha256(ds.windows)
-    if labels != expected["labels"]:
-        raise BenchmarkError(f"hash mismatch in {ds.path / WINDOWS_FILE}: labels sha256 "
-                             f"{labels[:12]}, dataset.json says {expected['labels'][:12]}")
-    frames = frames_sha256({"rgb": ds.rgb, "depth": ds.depth, "map_pixels": ds.map_pixels}, ds.windows)
-    if frames != expected["frames"]:
-        raise BenchmarkError(f"hash mismatch in {ds.path / 'rgb.npy'}, depth.npy or map_pixels.npy: frames sha256 "
-                             f"{frames[:12]}, dataset.json says {expected['frames'][:12]}")
-
+    try:
+        labels = labels_sha256(windows)
+    except (TypeError, ValueError) as e:  # a column of the wrong type
+        raise BenchmarkError(f"corrupt dataset file {path / WINDOWS_FILE}: {str(e).splitlines()[0]}") from None
+    if labels != meta["sha256"]["labels"]:
+        raise BenchmarkError(f"hash mismatch in {path / WINDOWS_FILE}: labels sha256 {labels[:12]}, dataset.json "
+                             f"says {str(meta['sha256']['labels'])[:12]} (a label, row or row order changed); "
+                             "regenerate the dataset or restore the file")
+    frames = (check_contents(path, meta, arrays, windows, full=verify) if check_files or verify
+              else str(meta["sha256"]["frames"]))
+    return Dataset(path=path, meta=meta, windows=windows, sequences=sequences, labels_sha256=labels,
+                   frames_sha256=frames, **arrays)

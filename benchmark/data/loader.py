@@ -102,7 +102,7 @@ class WindowDataset(TorchDataset):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self.dataset = open_dataset(state["dataset"])
+        self.dataset = open_dataset(state["dataset"], check_files=False)  # the parent checked the files
 
     def __len__(self) -> int:
         return len(self._rows)

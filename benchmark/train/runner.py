@@ -72,10 +72,9 @@ def model_provenance(model: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def data_provenance(dataset: Any) -> dict[str, Any]:
-    """Which dataset (format version and hashes) a result was computed on."""
-    sha = dataset.meta["sha256"]
-    return {"name": dataset.name, "version": dataset.meta["format_version"], "dataset_hash": sha["dataset"],
-            "labels_hash": dataset.labels_sha256, "frames_hash": sha["frames"]}
+    """Which dataset (format version and hashes) a result was computed on: the hashes the open checked."""
+    return {"name": dataset.name, "version": dataset.meta["format_version"], "dataset_hash": dataset.dataset_sha256,
+            "labels_hash": dataset.labels_sha256, "frames_hash": dataset.frames_sha256}
 
 
 def split_provenance(name: str, subset: str, split: Any) -> dict[str, Any]:
