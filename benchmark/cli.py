@@ -20,7 +20,7 @@ GROUPS = ("data", "model", "split", "protocol", "trainer", "experiment", "paths"
 #: Launchers (benchmark/conf/hydra/launcher/) whose plugin is an optional extra: name -> (module, extra).
 OPTIONAL_LAUNCHERS = {"slurm": ("hydra_plugins.hydra_submitit_launcher", "slurm")}
 #: Commands whose first positional argument becomes an override.
-POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "other",
+POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "predictions",
               "curves": "checkpoint"}
 USAGE = """usage: copilot-bench <command> [key=value ...]
 

@@ -24,8 +24,8 @@ sample: null         # show: sample id
 out: null            # export-official / show / figures / predict: output folder
 source: null         # import-official: folder in the authors' layout
 name: null           # import-official: dataset name to create
-predictions: null    # score / validate: predictions.parquet
-other: null          # compare: a second predictions.parquet
+predictions: null    # score / validate / compare: a predictions file (a run folder: its predictions.parquet)
+other: null          # compare: the second predictions file
 checkpoint: null     # avoid / predict / figures: a run folder or checkpoint file
 video: null          # predict: a video file or folder
 what: adapters       # ls: adapters | datasets | splits | protocols | experiments

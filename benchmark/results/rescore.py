@@ -53,45 +53,43 @@ def _kl_from_maps(data, maps: np.ndarray, order: np.ndarray, chunk: int = 64):
     return KLTerms(sum=total, count=count, uniform=uniform)
 
 
-def _read(path: str | Path, *, with_maps: bool = True) -> tuple[Path, Path, pd.DataFrame, np.ndarray | None]:
-    """(given path, its folder, predictions, memory-mapped maps); an unreadable file is a BenchmarkError."""
-    from benchmark.results.scoring import read_predictions
+def _read(path: str | Path, *, with_maps: bool = True) -> tuple[Path, pd.DataFrame, np.ndarray | None]:
+    """(the predictions file ``path`` names, its table, its memory-mapped maps)."""
+    from benchmark.results.scoring import predictions_file, read_predictions
 
-    predictions_path = Path(path)
-    folder = predictions_path if predictions_path.is_dir() else predictions_path.parent
-    try:
-        predictions, maps = read_predictions(folder, with_maps=with_maps)
-    except (ValueError, OSError) as exc:  # unreadable parquet or a truncated maps.npy
-        raise BenchmarkError(f"cannot read predictions in {folder}: {exc}") from None
-    return predictions_path, folder, predictions, maps
+    file = predictions_file(Path(path))
+    predictions, maps = read_predictions(file, with_maps=with_maps)
+    return file, predictions, maps
 
 
 def _load(cfg: DictConfig, path: str | Path):
     """Read and validate one predictions file (and its maps) against the split's labels."""
     from benchmark.results.scoring import validate_predictions
 
-    predictions_path, folder, predictions, maps = _read(path)
-    views = _views_of_maps(maps, folder)
+    file, predictions, maps = _read(path)
+    views = _views_of_maps(maps, file)
     labels, data = _labels_and_loader(cfg, views=views)
     map_shape = None if maps is None else (len(labels), len(views), *maps.shape[2:])
     predictions = validate_predictions(predictions, labels, maps=maps, map_shape=map_shape)
-    return predictions_path, predictions, maps, labels, data
+    return file, predictions, maps, labels, data
 
 
-def _views_of_maps(maps: np.ndarray | None, folder: Path) -> list[str] | None:
-    """The views of saved maps: ``model.views`` of the run's ``config.yaml`` beside them when
-    there is one (any view list), else inferred from the shape (1 = root, 6 = all views)."""
+def _views_of_maps(maps: np.ndarray | None, file: Path) -> list[str] | None:
+    """The views of saved maps: ``model.views`` of the run's ``config.yaml`` beside a run's
+    ``predictions.parquet`` (any view list), else inferred from the shape (1 = root, 6 = all views)."""
     from omegaconf import OmegaConf
 
     from benchmark.constants import ROOT_VIEW, VIEWS
+    from benchmark.results.scoring import PREDICTIONS_FILE
     from benchmark.views import canonical_views
 
     if maps is None:
         return None
     if maps.ndim != 5:
         raise BenchmarkError(f"maps.npy has shape {tuple(maps.shape)}; expected [N, V, T, H, W]")
-    config = folder / "config.yaml"
-    stored = OmegaConf.select(OmegaConf.load(config), "model.views") if config.is_file() else None
+    config = file.with_name("config.yaml")
+    own = file.name == PREDICTIONS_FILE and config.is_file()  # another file in a run folder is not that run's
+    stored = OmegaConf.select(OmegaConf.load(config), "model.views") if own else None
     if stored is not None:
         views = list(canonical_views(stored if isinstance(stored, str) else list(stored)))
         if maps.shape[1] != len(views):
@@ -138,12 +136,14 @@ def compare_command(cfg: DictConfig) -> str:
     from benchmark.results.scoring import paired_bootstrap
 
     if not cfg.predictions or not cfg.other:
-        raise BenchmarkError("compare needs two prediction files: compare A other=B split=...")
-    (_, _, a, _), (_, _, b, _) = (_read(p, with_maps=False) for p in (cfg.predictions, cfg.other))
+        given = "" if not (cfg.predictions or cfg.other) else f" (got only {cfg.predictions or cfg.other})"
+        raise BenchmarkError(f"compare needs two prediction files{given}: compare PREDICTIONS_A other=PREDICTIONS_B "
+                             "split=...")
+    (path_a, a, _), (path_b, b, _) = (_read(p, with_maps=False) for p in (cfg.predictions, cfg.other))
     labels, _ = _labels_and_loader(cfg)
     results = paired_bootstrap(labels, a, b, metrics=COMPARE_METRICS, n_boot=int(cfg.bootstrap.replicates),
                                seed=int(cfg.bootstrap.seed))
-    lines = [f"paired bootstrap, {cfg.predictions} minus {cfg.other} ({len(labels)} windows):"]
+    lines = [f"paired bootstrap, {path_a} minus {path_b} ({len(labels)} windows):"]
     for metric, r in results.items():
         lines.append(f"  {metric:<10} diff {r['diff']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]  p={r['p_value']:.4f}")
     return "\n".join(lines)

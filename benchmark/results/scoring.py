@@ -2,7 +2,8 @@
 
 A prediction file is ``predictions.parquet`` with columns ``sample_id`` (str),
 ``col_prob`` (float) and ``joint_prob`` (list of 10 floats), optionally with ``maps.npy``
-beside it: float16 [N, V, T, H, W] heatmaps in the parquet's row order.
+beside it: float16 [N, V, T, H, W] heatmaps in the parquet's row order. A file of another
+name, ``<name>.parquet``, has its maps in ``<name>.maps.npy``.
 """
 from __future__ import annotations
 
@@ -33,8 +34,8 @@ _LENGTH = np.frompyfunc(len, 1, 1)
 
 __all__ = [
     "LABEL_COLUMNS", "MAPS_FILE", "PREDICTIONS_FILE", "PREDICTION_COLUMNS", "Scores",
-    "label_arrays", "paired_bootstrap", "prediction_arrays", "read_predictions", "score", "validate_predictions",
-    "write_predictions",
+    "label_arrays", "maps_file", "paired_bootstrap", "prediction_arrays", "predictions_file", "read_predictions",
+    "score", "validate_predictions", "write_predictions",
 ]
 
 
@@ -262,14 +263,38 @@ def write_predictions(folder: Path, predictions: pd.DataFrame, maps: np.ndarray 
     return path
 
 
-def read_predictions(folder: Path, *, with_maps: bool = True) -> tuple[pd.DataFrame, np.ndarray | None]:
-    """Read ``predictions.parquet`` and, when present and wanted, memory-map ``maps.npy`` from ``folder``.
+def predictions_file(path: Path) -> Path:
+    """The predictions file ``path`` names: the file itself, or ``predictions.parquet`` of a folder."""
+    path = Path(path)
+    return path / PREDICTIONS_FILE if path.is_dir() else path
 
-    ``with_maps=False`` leaves ``maps.npy`` untouched, for callers that only use the probabilities.
+
+def maps_file(predictions: Path) -> Path:
+    """Where the maps of a predictions file live: ``maps.npy`` beside a run's ``predictions.parquet``,
+    ``<name>.maps.npy`` beside any other ``<name>.parquet`` (so two files in one folder never share maps)."""
+    if predictions.name == PREDICTIONS_FILE:
+        return predictions.with_name(MAPS_FILE)
+    return predictions.with_name(f"{predictions.stem}.{MAPS_FILE}")
+
+
+def read_predictions(path: Path, *, with_maps: bool = True) -> tuple[pd.DataFrame, np.ndarray | None]:
+    """Read a predictions file (or a run folder's ``predictions.parquet``) and, when present and
+    wanted, memory-map its maps (:func:`maps_file`).
+
+    ``with_maps=False`` leaves the maps untouched, for callers that only use the probabilities.
     """
-    path = folder / PREDICTIONS_FILE
-    if not path.is_file():
-        raise BenchmarkError(f"no {PREDICTIONS_FILE} in {folder}")
-    frame = pd.read_parquet(path)
-    maps_path = folder / MAPS_FILE
-    return frame, (np.load(maps_path, mmap_mode="r") if with_maps and maps_path.is_file() else None)
+    file = predictions_file(path)
+    if not file.is_file():
+        where = f"no {PREDICTIONS_FILE} in {path}" if Path(path).is_dir() else f"predictions file not found: {file}"
+        raise BenchmarkError(where)
+    try:
+        frame = pd.read_parquet(file)
+    except Exception as exc:  # pyarrow raises several unrelated types for damaged files
+        raise BenchmarkError(f"cannot read predictions file {file}: {str(exc).splitlines()[0]}") from None
+    maps_path = maps_file(file)
+    if not (with_maps and maps_path.is_file()):
+        return frame, None
+    try:
+        return frame, np.load(maps_path, mmap_mode="r")
+    except (ValueError, OSError) as exc:  # a truncated or foreign .npy
+        raise BenchmarkError(f"cannot read maps file {maps_path}: {str(exc).splitlines()[0]}") from None

@@ -88,19 +88,76 @@ def test_compare_bootstraps_every_metric_at_once_and_ignores_maps(tmp_path: Path
                               f"p={auroc['p_value']:.4f}")
 
 
-def test_unreadable_predictions_name_the_folder(tmp_path: Path) -> None:
+def test_unreadable_predictions_name_the_file(tmp_path: Path) -> None:
     garbage = tmp_path / "garbage"
     garbage.mkdir()
     (garbage / "predictions.parquet").write_bytes(b"this is not parquet")
-    with pytest.raises(BenchmarkError, match=f"cannot read predictions in {garbage}"):
+    with pytest.raises(BenchmarkError, match=f"cannot read predictions file {garbage / 'predictions.parquet'}"):
         score_command(_cfg(garbage / "predictions.parquet", replicates=0))
     good = write_predictions(tmp_path / "good", predictions())
-    with pytest.raises(BenchmarkError, match=f"cannot read predictions in {garbage}"):
+    with pytest.raises(BenchmarkError, match=f"cannot read predictions file {garbage / 'predictions.parquet'}"):
         compare_command(_cfg(good, replicates=10, other=garbage))
     truncated = tmp_path / "truncated"
     path = write_predictions(truncated, predictions(), maps())
     data = (truncated / "maps.npy").read_bytes()
     (truncated / "maps.npy").write_bytes(data[: len(data) - 8])
-    with pytest.raises(BenchmarkError, match=f"cannot read predictions in {truncated}: .*"):
+    with pytest.raises(BenchmarkError, match=f"cannot read maps file {truncated / 'maps.npy'}: .*"):
         score_command(_cfg(path, replicates=0))
     assert isinstance(pd.read_parquet(path), pd.DataFrame)  # the parquet itself is fine
+    with pytest.raises(BenchmarkError, match=f"predictions file not found: {tmp_path / 'none.parquet'}"):
+        score_command(_cfg(tmp_path / "none.parquet", replicates=0))
+
+
+def _two_files_in_one_folder(tmp_path: Path) -> tuple[Path, Path]:
+    """A run folder's predictions.parquet (+ maps.npy) and a second file, model_b.parquet, beside it."""
+    run = write_predictions(tmp_path / "dir", predictions(), maps())
+    other = tmp_path / "dir" / "model_b.parquet"
+    predictions().assign(col_prob=lambda f: 1 - f["col_prob"]).to_parquet(other, index=False)
+    return run, other
+
+
+def test_score_reads_the_named_file_not_its_folders_predictions(tmp_path: Path) -> None:
+    """Issue 11.2: `score DIR/model_b.parquet` scored DIR/predictions.parquet and reported model_b."""
+    run, other = _two_files_in_one_folder(tmp_path)
+    text = score_command(_cfg(other, replicates=0))
+    expected = score(labels(), pd.read_parquet(other), n_boot=0).metrics
+    assert text.splitlines()[0].startswith(f"scored {other} ")
+    assert _metric_lines(text)["col_auroc"] == format_metric(expected["col_auroc"])
+    assert expected["col_auroc"] != score(labels(), predictions(), n_boot=0).metrics["col_auroc"]
+    assert "kl" not in _metric_lines(text)  # maps.npy belongs to predictions.parquet, not to model_b
+    assert "kl" in _metric_lines(score_command(_cfg(run, replicates=0)))
+
+
+def test_named_file_has_its_own_maps(tmp_path: Path) -> None:
+    import numpy as np
+
+    _, other = _two_files_in_one_folder(tmp_path)
+    np.save(tmp_path / "dir" / "model_b.maps.npy", maps().astype(np.float16))
+    assert "kl" in _metric_lines(score_command(_cfg(other, replicates=0)))
+
+
+def test_validate_checks_the_named_file(tmp_path: Path) -> None:
+    """Issue 11.2: `validate predictions=DIR/model_c.parquet` said ok for 9-long joint vectors."""
+    from benchmark.results.rescore import validate_command
+
+    run, _ = _two_files_in_one_folder(tmp_path)
+    bad = tmp_path / "dir" / "model_c.parquet"
+    predictions().assign(joint_prob=[[0.5] * 9] * 4).to_parquet(bad, index=False)
+    assert validate_command(_cfg(run, replicates=0)).startswith(f"ok: {run} has valid predictions")
+    with pytest.raises(BenchmarkError, match="joint_prob must hold 10 values per row; 4 row"):
+        validate_command(_cfg(bad, replicates=0))
+
+
+def test_compare_positional_is_the_first_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 11.5: the documented `compare A other=B` sent A to `other` and always failed."""
+    from benchmark.cli import main
+
+    run, other = _two_files_in_one_folder(tmp_path)
+    main(["compare", str(run), f"other={other}", "split=unseen_scenes", "bootstrap.replicates=10"])
+    assert capsys.readouterr().out.startswith(f"paired bootstrap, {run} minus {other} (4 windows):")
+
+
+def test_compare_with_one_file_says_which_it_got(tmp_path: Path) -> None:
+    with pytest.raises(BenchmarkError, match=r"compare needs two prediction files \(got only .*a.parquet\): "
+                                             r"compare PREDICTIONS_A other=PREDICTIONS_B split=..."):
+        compare_command(_cfg(tmp_path / "a.parquet", replicates=0))
