@@ -185,11 +185,14 @@ def _cmd_export(cfg) -> None:
 def _cmd_import(cfg) -> None:
     from benchmark.data.official import import_official
     from benchmark.data.paths import resolve_data_root
+    from benchmark.locking import dataset_lock_file, folder_lock
 
     if not cfg.source or not cfg.name:
         raise BenchmarkError("import-official needs a source folder and name=NAME: import-official DIR name=NAME")
-    print(import_official(Path(cfg.source), resolve_data_root(cfg.paths.data) / str(cfg.name), name=str(cfg.name),
-                          image_size=int(cfg.protocol.image_size)).path)
+    out_dir = resolve_data_root(cfg.paths.data) / str(cfg.name)
+    with folder_lock(out_dir, what="dataset folder", lock_file=dataset_lock_file(out_dir)):
+        print(import_official(Path(cfg.source), out_dir, name=str(cfg.name),
+                              image_size=int(cfg.protocol.image_size)).path)
 
 
 def _cmd_ls(cfg) -> None:

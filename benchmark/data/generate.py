@@ -21,6 +21,7 @@ from benchmark.atomic import atomic_write_json, read_json
 from benchmark.data import format as fmt
 from benchmark.data.paths import load_tier_config
 from benchmark.errors import BenchmarkError
+from benchmark.locking import dataset_lock_file, folder_lock
 
 GENERATOR_FILE = "generator.json"
 Simulate = Callable[[Any, int], Any]
@@ -82,17 +83,38 @@ def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tup
     """
     out_dir = Path(out_dir)
     cfg = config_to_dict(config)
-    if (out_dir / fmt.META_FILE).exists():
-        _check_same_generator(read_json(out_dir / fmt.META_FILE, what="dataset file").get("generator"), cfg,
-                              problem=f"{out_dir} already holds a dataset made with a different generator config",
-                              advice="use another folder or delete it")
+    if _finished(out_dir, cfg):
         return out_dir
     if workers < 1:
         raise BenchmarkError(f"workers must be >= 1, got {workers}")
-    if shard is not None:
-        k, n = shard
-        if not (n >= 1 and 0 <= k < n):
-            raise BenchmarkError(f"shard must be (k, n) with 0 <= k < n, got {shard}")
+    if shard is None:
+        with folder_lock(out_dir, what="dataset folder", lock_file=dataset_lock_file(out_dir)):
+            return _generate(config, cfg, out_dir, workers=workers, shard=None, progress=progress, simulate=simulate)
+    k, n = shard
+    if not (n >= 1 and 0 <= k < n):
+        raise BenchmarkError(f"shard must be (k, n) with 0 <= k < n, got {shard}")
+    # Shards share the folder (each writes only its own scenes): one process per shard, and none
+    # while an unsharded generation or a merge holds the folder.
+    with folder_lock(out_dir, what="dataset folder", shared=True, lock_file=dataset_lock_file(out_dir)), \
+            folder_lock(out_dir, what=f"shard {k}/{n} of dataset folder",
+                        lock_file=dataset_lock_file(out_dir, f".shard-{k}-of-{n}")):
+        return _generate(config, cfg, out_dir, workers=workers, shard=shard, progress=progress, simulate=simulate)
+
+
+def _finished(out_dir: Path, cfg: dict[str, Any]) -> bool:
+    """True when ``out_dir`` holds a finished dataset of this generator config; another config is an error."""
+    if not (out_dir / fmt.META_FILE).exists():
+        return False
+    _check_same_generator(read_json(out_dir / fmt.META_FILE, what="dataset file").get("generator"), cfg,
+                          problem=f"{out_dir} already holds a dataset made with a different generator config",
+                          advice="use another folder or delete it")
+    return True
+
+
+def _generate(config: Any, cfg: dict[str, Any], out_dir: Path, *, workers: int, shard: tuple[int, int] | None,
+              progress: bool, simulate: Simulate | None) -> Path:
+    if _finished(out_dir, cfg):  # another process finished it between the first check and the lock
+        return out_dir
     _start_or_resume(out_dir, cfg)
     scenes_root = out_dir / "scenes"
     scenes_root.mkdir(exist_ok=True)
@@ -122,10 +144,17 @@ def generate_dataset(config: Any, out_dir: Path, *, workers: int = 1, shard: tup
 
 def merge_shards(out_dir: Path, *, progress: bool = True) -> Path:
     """Assemble the final dataset once every scene folder exists; otherwise name the missing ones."""
-    from benchmark.data.stats import format_statistics
-
     out_dir = Path(out_dir)
     if (out_dir / fmt.META_FILE).exists():
+        return out_dir
+    with folder_lock(out_dir, what="dataset folder", lock_file=dataset_lock_file(out_dir)):
+        return _merge(out_dir, progress=progress)
+
+
+def _merge(out_dir: Path, *, progress: bool) -> Path:
+    from benchmark.data.stats import format_statistics
+
+    if (out_dir / fmt.META_FILE).exists():  # another process merged it between the first check and the lock
         return out_dir
     gen_path = out_dir / GENERATOR_FILE
     if not gen_path.exists():

@@ -98,8 +98,21 @@ def run_paths(cfg: DictConfig) -> RunPaths:
 
 
 def run(cfg: DictConfig) -> Path:
-    """Train-or-reuse, evaluate, write the result; returns the run folder."""
+    """Train-or-reuse, evaluate, write the result; returns the run folder.
+
+    Rank 0 holds the training folder's lock throughout: a second ``run`` of the same training
+    (either split) fails naming this one instead of training beside it in the same files.
+    """
+    from benchmark.locking import folder_lock
+
     paths = run_paths(cfg)
+    if not is_rank_zero():  # DDP workers join the run rank 0 holds the lock for
+        return _run(cfg, paths)
+    with folder_lock(paths.train_dir, what="run folder"):
+        return _run(cfg, paths)
+
+
+def _run(cfg: DictConfig, paths: RunPaths) -> Path:
     if paths.result.exists():
         from benchmark.results.schema import load_result
 
