@@ -94,18 +94,24 @@ def load_split(tier: str) -> Split:
 
 
 def split_for_dataset(dataset: Dataset) -> Split:
-    """The split of an opened dataset: the shipped file of a synth tier, else the dataset's own.
+    """The split of an opened dataset: the shipped file of a synth tier, else the dataset's own."""
+    return find_split(dataset.name, Path(dataset.path))
 
-    An imported (native) dataset carries its split as ``<dataset folder>/<name>.v1.json``
-    (``import-official`` writes it), because the shipped ``splits/`` folder is read-only package data.
+
+def find_split(name: str, folder: Path) -> Split:
+    """The split of dataset ``name`` in ``folder`` (which need not exist): the shipped file of a synth
+    tier, else ``<folder>/<name>.v1.json``.
+
+    An imported (native) dataset carries its split in its own folder (``import-official`` writes it),
+    because the shipped ``splits/`` folder is read-only package data.
     """
-    folder = _splits_dir()
-    if (folder / split_file_name(dataset.name)).exists():
-        return read_split(folder / split_file_name(dataset.name))
-    own = Path(dataset.path) / split_file_name(dataset.name)
+    shipped = _splits_dir() / split_file_name(name)
+    if shipped.exists():
+        return read_split(shipped)
+    own = folder / split_file_name(name)
     if not own.exists():
-        raise BenchmarkError(f"dataset {dataset.name!r} has no split: neither {own} nor a shipped split; "
-                             f"make one with `python -m benchmark.data.splits make {dataset.name}`")
+        raise BenchmarkError(f"dataset {name!r} has no split: neither {own} nor a shipped split; "
+                             f"make one with `python -m benchmark.data.splits make {name}`")
     return read_split(own)
 
 

@@ -106,6 +106,9 @@ class ResultRecord:
     #: Files behind the numbers, relative to the result file, with their sha256
     #: (``{"predictions": {"file", "sha256"}, "model": {...}}``); ``tables`` publishes them beside it.
     artifacts: dict[str, Any] = field(default_factory=dict)
+    #: The resolved settings the result depends on besides its run folder's name (protocol, model,
+    #: seed, bootstrap): a finished result is reused only under equal ones. Empty in older results.
+    settings: dict[str, Any] = field(default_factory=dict)
     #: Where the record was read from (not serialised); names the file in table errors.
     source: str = field(default="<memory>", compare=False)
 

@@ -115,8 +115,9 @@ def run(cfg: DictConfig) -> Path:
 def _run(cfg: DictConfig, paths: RunPaths) -> Path:
     if paths.result.exists():
         from benchmark.results.schema import load_result
+        from benchmark.train.reuse import check_result_reusable
 
-        load_result(paths.result)
+        check_result_reusable(cfg, paths.eval_dir, load_result(paths.result))
         print(f"finished run found, reusing it: {paths.eval_dir}")
         return paths.eval_dir
     context = prepare_data(cfg)
@@ -175,44 +176,70 @@ def _loader(context: DataContext, subset: str, adapter: torch.nn.Module, cfg: Di
                                        generator=generator, persistent_workers=workers > 0)
 
 
-def _identity(cfg: DictConfig, context: DataContext) -> dict[str, str]:
-    """What a training depends on; a reused training must match all of it (a protocol edited
-    under the same name, or a regenerated dataset, must not silently reuse old weights)."""
+def _identity(cfg: DictConfig, context: DataContext) -> dict[str, Any]:
+    """What a training depends on; a reused or resumed training must match all of it (a protocol
+    edited under the same name, or a regenerated dataset, must not silently reuse old weights).
+    The resolved protocol itself is kept so that a refusal can name the keys that differ."""
     import hashlib
     import json
 
-    protocol = json.dumps(OmegaConf.to_container(cfg.protocol, resolve=True), sort_keys=True)
+    protocol = OmegaConf.to_container(cfg.protocol, resolve=True)
+    digest = hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()
     return {"dataset": context.dataset.name, "labels_sha256": context.dataset.labels_sha256,
-            "split_sha256": context.split.sha256, "protocol_sha256": hashlib.sha256(protocol.encode()).hexdigest()}
+            "split_sha256": context.split.sha256, "protocol_sha256": digest, "protocol": protocol}
 
 
 def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tuple[torch.nn.Module, dict[str, Any]]:
+    """Reuse a finished training made with these settings, resume an interrupted one (``resume=true``)
+    or train. Only a Lightning checkpoint makes a training interrupted: a folder a failed set-up left
+    (``config.yaml``, empty logs) is started over."""
     from benchmark.train.checkpoint import CHECKPOINT_NAME, load_model
+    from benchmark.train.resume import read_resume_state
+    from benchmark.train.reuse import check_training_reusable
 
     record_path = paths.train_dir / TRAIN_RECORD
     identity = _identity(cfg, context)
     last = paths.train_dir / "checkpoints" / "last.ckpt"
-    resume_from = last if (cfg.resume and last.exists()) else None
     if not is_rank_zero():  # a DDP worker joins the training that rank 0 set up
-        return _train(cfg, paths, context, identity, resume_from=resume_from)
+        return _train(cfg, paths, context, identity, resume_from=last if (cfg.resume and last.exists()) else None)
     if record_path.exists():
-        record = read_json(record_path)
-        stale = {k: (record.get("identity", {}).get(k), v) for k, v in identity.items()
-                 if record.get("identity", {}).get(k) != v}
-        if stale:
-            raise BenchmarkError(f"training in {paths.train_dir} was made for other data "
-                                 f"({'; '.join(f'{k}: {a} != {b}' for k, (a, b) in stale.items())}); "
-                                 "delete it or use another paths.runs")
+        record = read_json(record_path, what="training record")
+        check_training_reusable(paths.train_dir, record.get("identity", {}), identity, what="training in")
         print(f"finished training found, reusing it: {paths.train_dir}")
         adapter, _ = load_model(paths.train_dir / CHECKPOINT_NAME)
         return adapter, record
-    if paths.train_dir.exists() and any(paths.train_dir.iterdir()) and not cfg.resume:
-        raise BenchmarkError(f"{paths.train_dir} holds an unfinished training; pass resume=true to continue it "
-                             "or delete the folder to start over")
-    return _train(cfg, paths, context, identity, resume_from=resume_from)
+    if last.exists():
+        state = read_resume_state(last)
+        if not cfg.resume:
+            raise BenchmarkError(f"{paths.train_dir} holds an interrupted training (last checkpoint after epoch "
+                                 f"{state['epoch']}); pass resume=true to continue it or delete the folder to start over")
+        check_training_reusable(paths.train_dir, state["identity"], identity, what="interrupted training in")
+        print(f"resuming the interrupted training in {paths.train_dir} after epoch {state['epoch']}")
+        return _train(cfg, paths, context, identity, resume_from=last)
+    _clear_failed_attempt(paths.train_dir)
+    if cfg.resume:
+        print(f"nothing to resume in {paths.train_dir} (no checkpoint): starting the training")
+    return _train(cfg, paths, context, identity, resume_from=None)
 
 
-def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Mapping[str, str], *,
+#: What a training attempt that ended before its first checkpoint may leave, besides config.yaml (rewritten).
+ATTEMPT_LEFTOVERS = ("checkpoints", "logs", "curves.png")
+
+
+def _clear_failed_attempt(train_dir: Path) -> None:
+    """Remove the logs and partial checkpoints of an attempt that ended before its first complete
+    checkpoint, so the new training's logs and checkpoint names start clean (no ``best-v1.ckpt``)."""
+    import shutil
+
+    for name in ATTEMPT_LEFTOVERS:
+        path = train_dir / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
+
+
+def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Mapping[str, Any], *,
            resume_from: Path | None) -> tuple[torch.nn.Module, dict[str, Any]]:
     import logging
     import warnings
@@ -229,6 +256,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
 
     from benchmark.train.checkpoint import CHECKPOINT_NAME, save_model
     from benchmark.train.module import CollisionModule
+    from benchmark.train.resume import ResumeState, resumed_epochs
 
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     adapter = build_adapter_for(cfg)
@@ -253,12 +281,13 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         val_loader = _loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
         checkpoint = ModelCheckpoint(dirpath=paths.train_dir / "checkpoints", filename="best",
                                      monitor=monitor["metric"], mode=monitor["mode"], save_last=True)
+        resume_state = ResumeState(train_loader.generator, identity, resumed_epochs(resume_from))
         trainer = L.Trainer(
             max_epochs=int(proto.max_epochs), limit_train_batches=proto.limit_train_batches,
             limit_val_batches=proto.limit_val_batches, accelerator=cfg.trainer.accelerator,
             devices=cfg.trainer.devices, num_nodes=int(cfg.trainer.num_nodes), strategy=cfg.trainer.strategy,
             precision=cfg.trainer.precision, deterministic=bool(cfg.trainer.deterministic),
-            log_every_n_steps=int(cfg.trainer.log_every_n_steps), callbacks=[checkpoint],
+            log_every_n_steps=int(cfg.trainer.log_every_n_steps), callbacks=[checkpoint, resume_state],
             logger=make_logger(str(cfg.trainer.get("logger", "csv")), paths.train_dir), default_root_dir=paths.train_dir,
             enable_model_summary=False, num_sanity_val_steps=0,
         )
@@ -275,6 +304,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         record.update(best_epoch=best_epoch, epochs=int(proto.max_epochs),
                       best_val_loss=_epoch_value(epochs, best_epoch, "val/loss"),
                       train_samples=len(train_loader.dataset), val_samples=len(val_loader.dataset),
+                      resumed_at_epochs=resume_state.resumed_at,
                       convergence=convergence(epochs, monitor=monitor["metric"], mode=monitor["mode"]))
         draw_curves(epochs, paths.train_dir / "curves.png", title=paths.train_dir.name)
     record["train_wall_s"] = round(time.perf_counter() - started, 2)
@@ -356,6 +386,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
     from benchmark.results.provenance import provenance
     from benchmark.results.schema import SCHEMA_VERSION, validate_result, write_result
     from benchmark.results.scoring import score, write_predictions
+    from benchmark.train.reuse import run_settings
 
     subset = SPLIT_TEST_SUBSET[split_name(cfg)]
     eval_dir = paths.eval_dir
@@ -389,8 +420,10 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
         "timing": {"train_wall_s": train_record["train_wall_s"], "eval_wall_s": round(now - eval_started, 2),
                    "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
         "training": {k: train_record.get(k)
-                     for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence")},
+                     for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence",
+                               "resumed_at_epochs")},
         "artifacts": artifact_hashes(eval_dir),
+        "settings": run_settings(cfg),
     }
     write_result(validate_result(result, source=str(paths.result)), paths.result)
     return eval_dir

@@ -80,4 +80,4 @@ def test_training_made_under_another_protocol_is_not_reused(tmp_path, capsys, ti
     main([*common, "split=unseen_motions"])
     capsys.readouterr()
     _fails(capsys, [*common, "split=unseen_scenes", "protocol.optimizer.lr=0.002"],
-           "was made for other data", "protocol_sha256")
+           "was made with other settings: protocol.optimizer.lr (0.001 there, 0.002 now)")

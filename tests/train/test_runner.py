@@ -79,11 +79,79 @@ def test_interrupted_training_needs_resume(tmp_path, capsys, tiny_data_root):
     with pytest.raises(SystemExit) as exc:
         _run(capsys, tiny_data_root, runs, "model=copilot_3d_st", "model.views=root", "split=unseen_motions")
     assert exc.value.code == 2
-    assert "unfinished training; pass resume=true" in capsys.readouterr().err
+    assert "holds an interrupted training (last checkpoint after epoch 0); pass resume=true" in capsys.readouterr().err
     out = _run(capsys, tiny_data_root, runs, "model=copilot_3d_st", "model.views=root", "split=unseen_motions",
-               "resume=true", "protocol.max_epochs=2")
+               "resume=true")
     assert out[-1] == str(result.parent)
-    assert json.loads((train_dir / "train.json").read_text())["epochs"] == 2
+    assert any("resuming the interrupted training" in line for line in out)
+    assert json.loads((train_dir / "train.json").read_text())["resumed_at_epochs"] == [1]
+
+
+def _refused(capsys, tiny_data_root, runs, *extra) -> str:
+    with pytest.raises(SystemExit) as exc:
+        _run(capsys, tiny_data_root, runs, "model=copilot_4d_stv_full", *extra)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    return err
+
+
+def test_finished_run_is_not_reused_under_another_protocol(finished, capsys, tiny_data_root):
+    """Issue 11.3: `protocol.max_epochs=2` after a smoke run printed "finished run found, reusing it"."""
+    runs, folder = finished
+    err = _refused(capsys, tiny_data_root, runs, "split=unseen_scenes", "protocol.max_epochs=2")
+    assert f"finished run {folder} was made with other settings: protocol.max_epochs (1 there, 2 now)" in err
+    err = _refused(capsys, tiny_data_root, runs, "split=unseen_scenes", "bootstrap.replicates=10")
+    assert "bootstrap.replicates (50 there, 10 now)" in err
+
+
+def test_other_split_names_the_protocol_key_not_other_data(finished, tmp_path, capsys, tiny_data_root):
+    """The other split's refusal used to say "made for other data" for a protocol change."""
+    runs, folder = finished
+    copy = tmp_path / "runs"
+    shutil.copytree(runs, copy, ignore=shutil.ignore_patterns("unseen_motions"))
+    train_dir = copy / folder.parent.relative_to(runs)
+    err = _refused(capsys, tiny_data_root, copy, "split=unseen_motions", "protocol.max_epochs=2")
+    assert f"training in {train_dir} was made with other settings: protocol.max_epochs (1 there, 2 now)" in err
+    assert "other data" not in err and "protocol_sha256" not in err
+
+
+def test_result_records_its_settings(finished):
+    runs, folder = finished
+    settings = json.loads((folder / "result.json").read_text())["settings"]
+    assert settings["protocol"]["name"] == "smoke" and settings["protocol"]["max_epochs"] == 1
+    assert settings["bootstrap"] == {"replicates": 50, "seed": 0} and settings["seed"] == 0
+    assert settings["model"]["name"] == "copilot_4d_stv_full" and settings["model"]["size"] == "tiny"
+
+
+def test_older_result_without_settings_is_compared_through_its_config(finished, tmp_path, capsys, tiny_data_root):
+    """A result written before results recorded their settings: config.yaml beside it decides."""
+    runs, folder = finished
+    copy = tmp_path / "runs"
+    shutil.copytree(runs, copy)
+    target = copy / folder.relative_to(runs)
+    result = json.loads((target / "result.json").read_text())
+    del result["settings"]
+    (target / "result.json").write_text(json.dumps(result))
+    out = _run(capsys, tiny_data_root, copy, "model=copilot_4d_stv_full", "split=unseen_scenes")
+    assert any("reusing" in line for line in out)
+    err = _refused(capsys, tiny_data_root, copy, "split=unseen_scenes", "protocol.batch_size=2")
+    assert "protocol.batch_size (4 there, 2 now)" in err
+    (target / "config.yaml").unlink()
+    err = _refused(capsys, tiny_data_root, copy, "split=unseen_scenes")
+    assert "records no settings and has no config.yaml to compare" in err
+
+
+def test_finished_run_of_another_split_file_is_not_reused(finished, tmp_path, capsys, tiny_data_root):
+    runs, folder = finished
+    copy = tmp_path / "runs"
+    shutil.copytree(runs, copy)
+    target = copy / folder.relative_to(runs)
+    result = json.loads((target / "result.json").read_text())
+    result["split"]["sha256"] = "0" * 64
+    (target / "result.json").write_text(json.dumps(result))
+    err = _refused(capsys, tiny_data_root, copy, "split=unseen_scenes")
+    assert "split_sha256 ('0000000000000000" in err
 
 
 def test_prior_floor_row_needs_no_training(tmp_path, capsys, tiny_data_root):
