@@ -15,8 +15,8 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from benchmark.errors import BenchmarkError, unknown_name  # noqa: E402
+from benchmark.validation import GROUPS, check_overrides, check_settings  # noqa: E402
 
-GROUPS = ("data", "model", "split", "protocol", "trainer", "experiment", "paths")
 #: Launchers (benchmark/conf/hydra/launcher/) whose plugin is an optional extra: name -> (module, extra).
 OPTIONAL_LAUNCHERS = {"slurm": ("hydra_plugins.hydra_submitit_launcher", "slurm")}
 #: Commands whose first positional argument becomes an override.
@@ -292,7 +292,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             raise unknown_name("command", command, COMMANDS)
         if command in POSITIONAL and rest and "=" not in rest[0] and not rest[0].startswith("-"):
             rest = [f"{POSITIONAL[command]}={rest[0]}", *rest[1:]]
-        rest = rewrite_overrides(rest)
+        rest = check_overrides(rewrite_overrides(rest))
     except BenchmarkError as exc:
         _fail(str(exc))
     import hydra
@@ -300,6 +300,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     @hydra.main(config_path="conf", config_name="config", version_base="1.3")
     def _app(cfg) -> None:
         try:
+            check_settings(cfg, command)
             COMMANDS[command](cfg)
         except BenchmarkError as exc:
             _fail(str(exc))
