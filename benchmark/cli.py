@@ -12,10 +12,8 @@ from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-from benchmark.errors import BenchmarkError, unknown_name  # noqa: E402
-from benchmark.validation import GROUPS, check_overrides, check_settings  # noqa: E402
+from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.validation import GROUPS, check_overrides, check_settings
 
 #: Launchers (benchmark/conf/hydra/launcher/) whose plugin is an optional extra: name -> (module, extra).
 OPTIONAL_LAUNCHERS = {"slurm": ("hydra_plugins.hydra_submitit_launcher", "slurm")}
@@ -27,7 +25,7 @@ USAGE = """usage: copilot-bench <command> [key=value ...]
 commands:
   run              train (or reuse) and evaluate:  run model=<adapter> split=unseen_motions|unseen_scenes
   generate         build a synthetic dataset:      generate data=synth_small [workers=2] [shard=k/n] [merge=true]
-  verify           re-hash every file of a dataset:  verify data=<tier>
+  verify           re-hash a dataset's files:      verify data=<tier>
   show             sample pictures:                show data=<tier> sample=<sample_id> [out=DIR]
   export-official  write the authors' layout:      export-official data=<tier> out=DIR
   import-official  read the authors' layout:       import-official DIR name=NAME
@@ -88,7 +86,7 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
                 raise BenchmarkError(f"model={value}: a sweep must list models that all have configs "
                                      f"({', '.join(names)})")
         elif key == "data":
-            from benchmark.data.paths import resolve_data_root
+            from benchmark.data.paths import imported_names, resolve_data_root
 
             missing = [c for c in choices if c not in names]
             if missing:
@@ -98,7 +96,7 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
                     out.append(f"data.name={value}")  # an imported (native) dataset without a tier config
                     out.append("data.kind=native")
                     continue
-                raise unknown_name("dataset", missing[0], names)
+                raise unknown_name("dataset", missing[0], [*names, *imported_names(root)])
         else:
             for c in choices:
                 if c not in names and not (key == "experiment" and c == "null"):
@@ -259,8 +257,8 @@ def _lazy(module: str, attr: str) -> Callable:
 
 COMMANDS: dict[str, Callable] = {
     "run": _cmd_run, "generate": _cmd_generate, "verify": _cmd_verify, "show": _cmd_show,
-    "export-official": _cmd_export, "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate, "score": _cmd_score,
-    "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
+    "export-official": _cmd_export, "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate,
+    "score": _cmd_score, "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
     "avoid": _lazy("benchmark.avoid.command", "avoid_command"),
     "predict": _lazy("benchmark.video.predict", "predict_command"),
     "figures": _lazy("benchmark.results.figures", "figures_command"),
@@ -274,6 +272,12 @@ _COMMAND_ENV = "COPILOT_BENCH_COMMAND"
 def _fail(message: str) -> None:
     print(f"copilot-bench: error: {message}", file=sys.stderr)
     raise SystemExit(2)
+
+
+def _os_error(exc: OSError) -> str:
+    """A file system error (a read-only or full folder, a path under a file) as one line naming the path."""
+    target = f"{exc.filename} -> {exc.filename2}" if exc.filename2 else str(exc.filename)
+    return f"{exc.strerror or type(exc).__name__}: {target}"
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -304,6 +308,10 @@ def main(argv: Sequence[str] | None = None) -> None:
             COMMANDS[command](cfg)
         except BenchmarkError as exc:
             _fail(str(exc))
+        except OSError as exc:
+            if exc.filename is None:  # not about a path the user gave: a bug, keep its traceback
+                raise
+            _fail(_os_error(exc))
 
     saved = sys.argv
     sys.argv = [saved[0] if saved else "copilot-bench", *rest]

@@ -14,13 +14,15 @@ def _names(group: str) -> list[str]:
 
 
 def _datasets(cfg: DictConfig) -> str:
-    from benchmark.data.paths import resolve_data_root
+    """The shipped tiers (generated or not) and the imported datasets found under the data root."""
+    from benchmark.data.paths import imported_names, resolve_data_root
 
     root = resolve_data_root(cfg.paths.data)
     lines = [f"data root: {root}"]
     for name in _names("data"):
         state = "generated" if (root / name / "dataset.json").exists() else "not generated"
         lines.append(f"  {name:<14} {state}")
+    lines += [f"  {name:<14} imported" for name in imported_names(root)]
     return "\n".join(lines)
 
 

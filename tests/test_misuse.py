@@ -37,7 +37,7 @@ def test_run_refuses_an_edited_label(capsys, tmp_path, data_copy):
     _fails(capsys, ["run", "model=copilot_3d_st", "model.views=root", "split=unseen_scenes", "data=synth_tiny",
                     "protocol=smoke", f"paths.data={data_copy}", f"paths.runs={tmp_path / 'runs'}"],
            "hash mismatch in", "windows.parquet: labels sha256")
-    assert not (tmp_path / "runs").exists()
+    assert [p.name for p in (tmp_path / "runs").rglob("*") if p.is_file()] == [".lock"]  # nothing trained
 
 
 def test_verify_command(capsys, data_copy):
@@ -58,3 +58,24 @@ def test_verify_command(capsys, data_copy):
     record["files"]["rgb"]["stamp"] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns]  # as if the edit left no trace
     (folder / "verified.json").write_text(json.dumps(record))
     _fails(capsys, ["verify", "data=synth_tiny", f"paths.data={data_copy}"], "hash mismatch in", "rgb.npy")
+
+
+def test_unwritable_folders_are_one_line(capsys, tmp_path, tiny_data_root):
+    """11.11: a read-only folder gave a traceback. /sys refuses new folders even to root."""
+    _fails(capsys, ["run", "model=prior", "data=synth_tiny", "protocol=smoke", f"paths.data={tiny_data_root}",
+                    "paths.runs=/sys/copilot11"],
+           "cannot lock run folder /sys/copilot11/synth_tiny/smoke/", "Operation not permitted: /sys/copilot11")
+    _fails(capsys, ["generate", "data=synth_tiny", "paths.data=/sys/copilot11"],
+           "cannot lock dataset folder /sys/copilot11/synth_tiny: Operation not permitted")
+    _fails(capsys, ["export-official", "data=synth_tiny", f"paths.data={tiny_data_root}", "out=/sys/copilot11/x"],
+           "Operation not permitted: /sys/copilot11")
+
+
+def test_imported_datasets_are_listed_and_suggested(capsys, tmp_path):
+    """11.11: `ls datasets` and the unknown-dataset error left imported datasets out."""
+    (tmp_path / "copilot_real").mkdir()
+    (tmp_path / "copilot_real" / "dataset.json").write_text("{}")
+    main(["ls", "datasets", f"paths.data={tmp_path}"])
+    assert "  copilot_real   imported" in capsys.readouterr().out.splitlines()
+    _fails(capsys, ["run", "data=copilot_rael", f"paths.data={tmp_path}"],
+           "unknown dataset 'copilot_rael'. Did you mean 'copilot_real'?", "synth_tiny")

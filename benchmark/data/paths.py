@@ -32,6 +32,14 @@ def tier_names() -> list[str]:
     return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
+def imported_names(root: Path) -> list[str]:
+    """Datasets under ``root`` that are no shipped tier (imported with ``import-official``): folders with a dataset.json."""
+    if not root.is_dir():
+        return []
+    tiers = set(tier_names())
+    return sorted(p.name for p in root.iterdir() if p.name not in tiers and (p / "dataset.json").is_file())
+
+
 def load_tier_config(name: str) -> dict[str, Any]:
     """Read ``benchmark/conf/data/<name>.yaml``; an unknown tier lists the valid ones."""
     names = tier_names()

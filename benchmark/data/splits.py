@@ -116,13 +116,38 @@ def find_split(name: str, folder: Path) -> Split:
 
 
 def check_split_matches(split: Split, dataset: Dataset) -> None:
-    """Fail unless ``split`` was made from exactly this dataset's labels."""
+    """Fail unless ``split`` was made from exactly this dataset's labels and still partitions its
+    sequences as a split must (an edited file can keep the labels hash it records)."""
     if split.labels_sha256 != dataset.labels_sha256:
         raise BenchmarkError(
             f"split {split.path.name} (made for dataset {split.dataset_name!r}, labels sha256 "
             f"{split.labels_sha256[:12]}) does not match dataset {dataset.name!r} at {dataset.path} "
             f"(labels sha256 {dataset.labels_sha256[:12]}); regenerate the split with "
             f"`python -m benchmark.data.splits make {dataset.name}`")
+    check_partition(split, dataset)
+
+
+def check_partition(split: Split, dataset: Dataset) -> None:
+    """Every sequence with a window sits in exactly one subset (read_split checks "at most one"),
+    no id is foreign, and no scene of ``test_unseen_scenes`` appears in another subset."""
+    def problem(text: str) -> BenchmarkError:
+        return BenchmarkError(f"split {split.path}: {text}; restore the file or remake it with "
+                              f"`python -m benchmark.data.splits make {dataset.name}`")
+
+    scene_of = dict(zip(dataset.sequences["sequence_id"], dataset.sequences["scene_id"]))
+    listed = {s: name for name, ids in split.subsets.items() for s in ids}
+    foreign = sorted(s for s in listed if s not in scene_of)
+    if foreign:
+        raise problem(f"{len(foreign)} sequence(s) not in dataset {dataset.name!r}, e.g. {foreign[0]!r}")
+    unlisted = sorted(set(dataset.windows["sequence_id"]) - set(listed))
+    if unlisted:
+        raise problem(f"{len(unlisted)} sequence(s) with windows in no subset, e.g. {unlisted[0]!r}")
+    unseen = {scene_of[s] for s in split.subsets["test_unseen_scenes"]}
+    leaked = sorted((scene_of[s], name, s) for s, name in listed.items()
+                    if name != "test_unseen_scenes" and scene_of[s] in unseen)
+    if leaked:
+        scene, name, seq = leaked[0]
+        raise problem(f"scene {scene} is held out (test_unseen_scenes) but its sequence {seq} is in {name}")
 
 
 def _cut(ids: list[str], shares: dict[str, float]) -> dict[str, list[str]]:

@@ -101,3 +101,30 @@ def test_one_scene_cannot_be_split(tmp_path: Path) -> None:
     out = generate_dataset(FakeConfig(num_scenes=1), tmp_path / "one", progress=False, simulate=fake_simulate)
     with pytest.raises(BenchmarkError, match="dataset 'fake_tiny' has 1 scene\\(s\\); a split needs at least 2"):
         make_split(open_dataset(out))
+
+
+def _edited(fake_split: Split, tmp_path: Path, edit) -> Split:
+    d = json.loads(fake_split.path.read_text())
+    edit(d["subsets"])
+    (tmp_path / "fake_tiny.v1.json").write_text(json.dumps(d))
+    return read_split(tmp_path / "fake_tiny.v1.json")
+
+
+def test_held_out_scene_moved_into_train_is_refused(fake_dataset: Dataset, fake_split: Split, tmp_path: Path) -> None:
+    """Issue 11.11: a test sequence moved into train kept the labels hash and was accepted."""
+    def move(subsets: dict) -> None:
+        subsets["train"].append(subsets["test_unseen_scenes"].pop(0))
+
+    split = _edited(fake_split, tmp_path, move)
+    with pytest.raises(BenchmarkError, match=r"fake_tiny.v1.json: scene scene_\d+ is held out \(test_unseen_scenes\) "
+                                             r"but its sequence .* is in train; restore the file or remake it"):
+        check_split_matches(split, fake_dataset)
+
+
+def test_dropped_and_foreign_sequences_are_refused(fake_dataset: Dataset, fake_split: Split, tmp_path: Path) -> None:
+    split = _edited(fake_split, tmp_path, lambda subsets: subsets["test_unseen_motions"].pop())
+    with pytest.raises(BenchmarkError, match=r"1 sequence\(s\) with windows in no subset"):
+        check_split_matches(split, fake_dataset)
+    split = _edited(fake_split, tmp_path, lambda subsets: subsets["val"].append("scene_0099_seq_000"))
+    with pytest.raises(BenchmarkError, match=r"1 sequence\(s\) not in dataset 'fake_tiny', e.g. 'scene_0099_seq_000'"):
+        check_split_matches(split, fake_dataset)

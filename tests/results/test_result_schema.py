@@ -19,7 +19,7 @@ def test_round_trip(tmp_path: Path) -> None:
     path = write_result(record, tmp_path / "result.json")
     again = load_result(path)
     assert again == record and again.source == str(path)
-    assert json.loads(path.read_text()) == {**result_dict(), "training": {}, "artifacts": {}}
+    assert json.loads(path.read_text()) == {**result_dict(), "training": {}, "artifacts": {}, "settings": {}}
     assert path.read_text() == again.to_json()
 
 
@@ -126,6 +126,20 @@ def test_optional_training_summary_and_integer_version() -> None:
     record = validate_result(d)
     assert record.training == {"best_epoch": 3, "best_val_loss": 0.25} and record.data.version == 1
     assert validate_result(result_dict()).training == {}
+
+
+def test_optional_settings_and_kl() -> None:
+    """Older results have no settings and results without maps no kl: both load."""
+    d = result_dict(kl=None)
+    del d["metrics"]["kl"]
+    assert validate_result(d).settings == {}
+    d["settings"] = {"protocol": {"name": "cpu"}, "seed": 0}
+    assert validate_result(d).settings["seed"] == 0
+
+
+def test_committed_leaderboard_results_still_load() -> None:
+    files = sorted((Path(__file__).resolve().parents[2] / "leaderboards").rglob("results/*.json"))
+    assert files and all(load_result(f).settings == {} for f in files)
 
 
 def test_write_result_never_replaces_a_finished_file(tmp_path: Path) -> None:

@@ -14,7 +14,16 @@ def test_prefers_egl_then_osmesa():
 
 
 def test_keeps_users_choice():
-    assert select_gl_backend({"MUJOCO_GL": "osmesa"}, lambda name: None) == "osmesa"
+    assert select_gl_backend({"MUJOCO_GL": "osmesa"}, lambda name: "lib" if name == "OSMesa" else None) == "osmesa"
+
+
+def test_users_choice_without_its_library_is_one_line():
+    """Issue 11.11: MUJOCO_GL=osmesa without libOSMesa failed at the first render, in a traceback."""
+    with pytest.raises(BenchmarkError, match=r"MUJOCO_GL=osmesa but libOSMesa is not installed \(apt-get install "
+                                             r"libosmesa6\); or set MUJOCO_GL=egl \(found\)"):
+        select_gl_backend({"MUJOCO_GL": "osmesa"}, lambda name: "lib" if name == "EGL" else None)
+    with pytest.raises(BenchmarkError, match="or unset MUJOCO_GL to auto-detect"):
+        select_gl_backend({"MUJOCO_GL": "egl"}, lambda name: None)
 
 
 def test_neither_backend_names_both_and_how_to_install():
