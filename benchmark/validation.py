@@ -240,18 +240,24 @@ SETTINGS: dict[str, Check] = {
 
 
 def _lightning_settings() -> dict[str, Check]:
-    """The trainer settings whose valid values Lightning's registries define (imports Lightning)."""
+    """The trainer settings whose valid values Lightning's registries define (imports Lightning).
+
+    The precision names are private to Lightning: a version without them leaves precision to Lightning.
+    """
     import typing
 
-    from lightning.fabric.connector import _PRECISION_INPUT_INT, _PRECISION_INPUT_STR, _PRECISION_INPUT_STR_ALIAS
     from lightning.pytorch.accelerators import AcceleratorRegistry
     from lightning.pytorch.strategies import StrategyRegistry
 
+    checks = {"trainer.accelerator": choice(sorted({"auto", "gpu", *AcceleratorRegistry.available_accelerators()})),
+              "trainer.strategy": choice(sorted({"auto", *StrategyRegistry.available_strategies()}))}
+    try:
+        from lightning.fabric.connector import _PRECISION_INPUT_INT, _PRECISION_INPUT_STR, _PRECISION_INPUT_STR_ALIAS
+    except ImportError:
+        return checks
     precisions = [*typing.get_args(_PRECISION_INPUT_STR), *typing.get_args(_PRECISION_INPUT_STR_ALIAS),
                   *typing.get_args(_PRECISION_INPUT_INT)]
-    return {"trainer.accelerator": choice(sorted({"auto", "gpu", *AcceleratorRegistry.available_accelerators()})),
-            "trainer.strategy": choice(sorted({"auto", *StrategyRegistry.available_strategies()})),
-            "trainer.precision": choice(precisions)}
+    return {**checks, "trainer.precision": choice(precisions)}
 
 
 def check_settings(cfg: DictConfig, command: str) -> None:

@@ -28,7 +28,8 @@ with folder_lock(folder, what="folder", shared=shared, lock_file=lock_file):
 @contextmanager
 def held(folder: Path, lock_file: Path | None = None, *, shared: bool = False) -> Iterator[subprocess.Popen]:
     """Another process holding the lock until the block ends (then SIGKILLed, as a crash would end it)."""
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {k: v for k, v in os.environ.items() if k != "COPILOT_BENCH_COMMAND"}  # a plain script, not the CLI
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
     proc = subprocess.Popen([sys.executable, "-c", _HOLDER, str(folder), str(lock_file or folder / ".lock"),
                              "shared" if shared else "exclusive"], stdout=subprocess.PIPE, text=True, env=env)
     try:

@@ -120,7 +120,10 @@ def file_sha256(path: Path) -> str:
 
 
 def _stamp(path: Path) -> list[int]:
-    st = path.stat()
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise BenchmarkError(f"dataset file missing: {path}") from None
     return [st.st_size, st.st_mtime_ns, st.st_ctime_ns]
 
 
@@ -188,7 +191,7 @@ def check_contents(folder: Path, meta: Mapping[str, Any], arrays: Mapping[str, n
     todo = list(CHECKED) if full else _to_check(folder, previous, windows)
     if not todo:
         return expected
-    size = sum((folder / _file_of(n)).stat().st_size for n in todo)
+    size = sum(_stamp(folder / _file_of(n))[0] for n in todo)
     if size > ANNOUNCE_BYTES:
         why = "full check" if full else ("first check" if previous is None else "changed since the last check")
         print(f"verifying {', '.join(_file_of(n) for n in todo)} of {folder} ({size / 1e9:.1f} GB, {why})",

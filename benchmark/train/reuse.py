@@ -49,8 +49,9 @@ def run_settings(cfg: DictConfig) -> dict[str, Any]:
     from benchmark.train.runner import model_config
 
     protocol = OmegaConf.to_container(cfg.protocol, resolve=True)
-    bootstrap = OmegaConf.to_container(cfg.bootstrap, resolve=True)
-    return {"protocol": protocol, "model": model_config(cfg), "seed": cfg.seed, "bootstrap": bootstrap}
+    bootstrap = cfg.get("bootstrap")  # absent from a config.yaml older than the bootstrap settings
+    return {"protocol": protocol, "model": model_config(cfg), "seed": cfg.get("seed"),
+            "bootstrap": None if bootstrap is None else OmegaConf.to_container(bootstrap, resolve=True)}
 
 
 def _stored_config(folder: Path) -> DictConfig | None:

@@ -70,6 +70,12 @@ def test_missing_array(copy: Path) -> None:
         open_dataset(copy)
 
 
+def test_missing_plain_file(copy: Path) -> None:
+    (copy / "scenes.json").unlink()
+    with pytest.raises(BenchmarkError, match="dataset file missing: .*scenes.json"):
+        open_dataset(copy)
+
+
 def test_unreadable_parquet(copy: Path) -> None:
     (copy / "windows.parquet").write_bytes(b"not parquet")
     with pytest.raises(BenchmarkError, match="corrupt dataset file .*windows.parquet"):
