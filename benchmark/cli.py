@@ -12,21 +12,20 @@ from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.validation import GROUPS, check_overrides, check_settings
 
-from benchmark.errors import BenchmarkError, unknown_name  # noqa: E402
-
-GROUPS = ("data", "model", "split", "protocol", "trainer", "experiment", "paths")
 #: Launchers (benchmark/conf/hydra/launcher/) whose plugin is an optional extra: name -> (module, extra).
 OPTIONAL_LAUNCHERS = {"slurm": ("hydra_plugins.hydra_submitit_launcher", "slurm")}
 #: Commands whose first positional argument becomes an override.
-POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "other",
+POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "predictions",
               "curves": "checkpoint"}
 USAGE = """usage: copilot-bench <command> [key=value ...]
 
 commands:
   run              train (or reuse) and evaluate:  run model=<adapter> split=unseen_motions|unseen_scenes
   generate         build a synthetic dataset:      generate data=synth_small [workers=2] [shard=k/n] [merge=true]
+  verify           re-hash a dataset's files:      verify data=<tier>
   show             sample pictures:                show data=<tier> sample=<sample_id> [out=DIR]
   export-official  write the authors' layout:      export-official data=<tier> out=DIR
   import-official  read the authors' layout:       import-official DIR name=NAME
@@ -87,7 +86,7 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
                 raise BenchmarkError(f"model={value}: a sweep must list models that all have configs "
                                      f"({', '.join(names)})")
         elif key == "data":
-            from benchmark.data.paths import resolve_data_root
+            from benchmark.data.paths import imported_names, resolve_data_root
 
             missing = [c for c in choices if c not in names]
             if missing:
@@ -97,7 +96,7 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
                     out.append(f"data.name={value}")  # an imported (native) dataset without a tier config
                     out.append("data.kind=native")
                     continue
-                raise unknown_name("dataset", missing[0], names)
+                raise unknown_name("dataset", missing[0], [*names, *imported_names(root)])
         else:
             for c in choices:
                 if c not in names and not (key == "experiment" and c == "null"):
@@ -155,6 +154,15 @@ def _open(cfg):
     return open_dataset(resolve_data_root(cfg.paths.data) / cfg.data.name)
 
 
+def _cmd_verify(cfg) -> None:
+    from benchmark.data.format import open_dataset
+    from benchmark.data.paths import resolve_data_root
+
+    ds = open_dataset(resolve_data_root(cfg.paths.data) / cfg.data.name, verify=True)
+    print(f"ok: {ds.path}: every file matches dataset.json and the last check "
+          f"(labels sha256 {ds.labels_sha256[:12]}, frames sha256 {ds.frames_sha256[:12]})")
+
+
 def _cmd_show(cfg) -> None:
     from benchmark.data.show import show_sample
 
@@ -175,11 +183,14 @@ def _cmd_export(cfg) -> None:
 def _cmd_import(cfg) -> None:
     from benchmark.data.official import import_official
     from benchmark.data.paths import resolve_data_root
+    from benchmark.locking import dataset_lock_file, folder_lock
 
     if not cfg.source or not cfg.name:
         raise BenchmarkError("import-official needs a source folder and name=NAME: import-official DIR name=NAME")
-    print(import_official(Path(cfg.source), resolve_data_root(cfg.paths.data) / str(cfg.name), name=str(cfg.name),
-                          image_size=int(cfg.protocol.image_size)).path)
+    out_dir = resolve_data_root(cfg.paths.data) / str(cfg.name)
+    with folder_lock(out_dir, what="dataset folder", lock_file=dataset_lock_file(out_dir)):
+        print(import_official(Path(cfg.source), out_dir, name=str(cfg.name),
+                              image_size=int(cfg.protocol.image_size)).path)
 
 
 def _cmd_ls(cfg) -> None:
@@ -245,9 +256,9 @@ def _lazy(module: str, attr: str) -> Callable:
 
 
 COMMANDS: dict[str, Callable] = {
-    "run": _cmd_run, "generate": _cmd_generate, "show": _cmd_show, "export-official": _cmd_export,
-    "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate, "score": _cmd_score,
-    "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
+    "run": _cmd_run, "generate": _cmd_generate, "verify": _cmd_verify, "show": _cmd_show,
+    "export-official": _cmd_export, "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate,
+    "score": _cmd_score, "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
     "avoid": _lazy("benchmark.avoid.command", "avoid_command"),
     "predict": _lazy("benchmark.video.predict", "predict_command"),
     "figures": _lazy("benchmark.results.figures", "figures_command"),
@@ -261,6 +272,12 @@ _COMMAND_ENV = "COPILOT_BENCH_COMMAND"
 def _fail(message: str) -> None:
     print(f"copilot-bench: error: {message}", file=sys.stderr)
     raise SystemExit(2)
+
+
+def _os_error(exc: OSError) -> str:
+    """A file system error (a read-only or full folder, a path under a file) as one line naming the path."""
+    target = f"{exc.filename} -> {exc.filename2}" if exc.filename2 else str(exc.filename)
+    return f"{exc.strerror or type(exc).__name__}: {target}"
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -279,7 +296,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             raise unknown_name("command", command, COMMANDS)
         if command in POSITIONAL and rest and "=" not in rest[0] and not rest[0].startswith("-"):
             rest = [f"{POSITIONAL[command]}={rest[0]}", *rest[1:]]
-        rest = rewrite_overrides(rest)
+        rest = check_overrides(rewrite_overrides(rest))
     except BenchmarkError as exc:
         _fail(str(exc))
     import hydra
@@ -287,9 +304,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     @hydra.main(config_path="conf", config_name="config", version_base="1.3")
     def _app(cfg) -> None:
         try:
+            check_settings(cfg, command)
             COMMANDS[command](cfg)
         except BenchmarkError as exc:
             _fail(str(exc))
+        except OSError as exc:
+            if exc.filename is None:  # not about a path the user gave: a bug, keep its traceback
+                raise
+            _fail(_os_error(exc))
 
     saved = sys.argv
     sys.argv = [saved[0] if saved else "copilot-bench", *rest]
