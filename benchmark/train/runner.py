@@ -286,14 +286,19 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         train_loader = _loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
         val_loader = _loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
         checkpoint = ModelCheckpoint(dirpath=paths.train_dir / "checkpoints", filename="best",
-                                     monitor=monitor["metric"], mode=monitor["mode"], save_last=True)
+                                     monitor=monitor["metric"], mode=monitor["mode"])
+        # Lightning's save_last writes last.ckpt only when the monitored metric improved, so after a
+        # non-improving epoch "last" would be an older epoch and a resume would redo epochs. A second,
+        # unmonitored checkpoint keeps the latest epoch as last.ckpt.
+        latest = ModelCheckpoint(dirpath=paths.train_dir / "checkpoints", filename="last", monitor=None,
+                                 save_top_k=1, enable_version_counter=False)
         resume_state = ResumeState(train_loader.generator, identity, resumed_epochs(resume_from))
         trainer = L.Trainer(
             max_epochs=int(proto.max_epochs), limit_train_batches=proto.limit_train_batches,
             limit_val_batches=proto.limit_val_batches, accelerator=cfg.trainer.accelerator,
             devices=cfg.trainer.devices, num_nodes=int(cfg.trainer.num_nodes), strategy=cfg.trainer.strategy,
             precision=cfg.trainer.precision, deterministic=bool(cfg.trainer.deterministic),
-            log_every_n_steps=int(cfg.trainer.log_every_n_steps), callbacks=[checkpoint, resume_state],
+            log_every_n_steps=int(cfg.trainer.log_every_n_steps), callbacks=[checkpoint, latest, resume_state],
             logger=make_logger(str(cfg.trainer.get("logger", "csv")), paths.train_dir), default_root_dir=paths.train_dir,
             enable_model_summary=False, num_sanity_val_steps=0,
         )
