@@ -55,10 +55,9 @@ def test_page_is_self_contained_and_every_link_resolves(rebuilt: tuple[Path, lis
     for spec in TABLES:
         assert f'id="synth_small-cpu-{spec.name}-table"' in page
     assert page.count('<table class="sortable"') == len(TABLES)
-    first = collect_results([board])[0].read_text()
-    for field in ("dataset_hash", "labels_hash", "frames_hash", "sha256"):
-        value = re.search(f'"{field}": "([0-9a-f]{{64}})"', first).group(1)
-        assert value in page, field
+    first = json.loads(collect_results([board])[0].read_text())
+    for value in (*(first["data"][k] for k in ("dataset_hash", "labels_hash", "frames_hash")), first["split"]["sha256"]):
+        assert value in page, value
     assert "<pre># The default protocol" in page and "max_epochs: 6" in page
 
 
