@@ -78,16 +78,16 @@ def _composed(parsed: list[tuple[str, Any]]) -> dict[str, Any]:
     return tree
 
 
-def _lookup(tree: Mapping[str, Any], key: str) -> tuple[str, Mapping[str, Any] | None, str | None]:
-    """(deepest existing prefix, its node when that is a section, the first missing part or None)."""
+def _lookup(tree: Mapping[str, Any], key: str) -> tuple[str, Any, str | None]:
+    """(deepest existing prefix, its node, the first missing part or None when ``key`` exists)."""
     node: Any = tree
     done: list[str] = []
     for part in key.split("."):
         if not isinstance(node, Mapping) or part not in node:
-            return ".".join(done), node if isinstance(node, Mapping) else None, part
+            return ".".join(done), node, part
         node = node[part]
         done.append(part)
-    return key, None, None
+    return key, node, None
 
 
 def check_overrides(args: Sequence[str]) -> list[str]:
@@ -105,11 +105,12 @@ def check_overrides(args: Sequence[str]) -> list[str]:
         key = o.key_or_group
         if "/" in key:
             raise unknown_name("config group", key, GROUPS)
-        prefix, section, missing = _lookup(tree, key)
+        prefix, node, missing = _lookup(tree, key)
         if missing is None:
-            if o.is_add():
-                raise BenchmarkError(f"{arg!r}: {key} already exists; set it without '+': {arg[1:]}")
+            if o.is_add() and node is not None:  # Hydra appends only where the value is null
+                raise BenchmarkError(f"{arg!r}: {key} is already set; set it without '+': {arg[1:]}")
             continue
+        section = node if isinstance(node, Mapping) else None
         free = any(prefix == f or prefix.startswith(f + ".") for f in FREE_FORM)
         if free and section is not None and not o.is_delete():
             if not (o.is_add() or o.is_force_add()):

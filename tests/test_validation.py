@@ -64,7 +64,7 @@ def test_every_command_checks_values_up_front(capsys, tmp_path):
     ("+protocol.max_epoch=3", "unknown setting 'protocol.max_epoch'. Did you mean 'protocol.max_epochs'?"),
     ("trainer.device=2", "unknown setting 'trainer.device'. Did you mean 'trainer.devices'?"),
     ("~protocol.nope", "unknown setting 'protocol.nope'"),
-    ("+seed=3", "'+seed=3': seed already exists; set it without '+': seed=3"),
+    ("+seed=3", "'+seed=3': seed is already set; set it without '+': seed=3"),
     ("model/x=y", "unknown config group 'model/x'"),
 ])
 def test_unknown_keys_fail_in_one_line_with_the_closest(capsys, tmp_path, override, message):
@@ -73,10 +73,11 @@ def test_unknown_keys_fail_in_one_line_with_the_closest(capsys, tmp_path, overri
 
 
 def test_valid_keys_pass_and_new_adapter_options_get_their_plus():
+    """``+`` sets a null setting as Hydra allows (``+stride_frames=3``); new adapter options get it added."""
     assert check_overrides(["seed=3", "protocol.max_epochs=2", "hydra.job.chdir=false", "-m", "model=time2col,prior",
-                            "model.options.width=8", "+model.options.hidden=4"]) == [
+                            "model.options.width=8", "+model.options.hidden=4", "+stride_frames=3"]) == [
         "seed=3", "protocol.max_epochs=2", "hydra.job.chdir=false", "-m", "model=time2col,prior",
-        "+model.options.width=8", "+model.options.hidden=4"]
+        "+model.options.width=8", "+model.options.hidden=4", "+stride_frames=3"]
 
 
 def test_keys_of_the_chosen_group_option_count():
