@@ -132,7 +132,7 @@ def test_training_records_val_metrics_curves_and_convergence(tmp_path, tiny_data
     runs = tmp_path / "runs"
     main(["run", "model=copilot_3d_st", "model.views=root", "data=synth_tiny", "protocol=smoke",
           "protocol.max_epochs=2", f"paths.data={tiny_data_root}", f"paths.runs={runs}", "bootstrap.replicates=20",
-          "protocol.monitor.metric=val/col_acc", "protocol.monitor.mode=max", "trainer.logger=tensorboard"])
+          "protocol.monitor.metric=val/col_acc", "protocol.monitor.mode=max"])
     folder = capsys.readouterr().out.strip().splitlines()[-1]
     (train_json,) = runs.rglob("train.json")
     record = json.loads(train_json.read_text())
@@ -140,7 +140,7 @@ def test_training_records_val_metrics_curves_and_convergence(tmp_path, tiny_data
     assert conv["monitor"] == "val/col_acc" and conv["epochs_run"] == 2 and conv["best_epoch"] in (0, 1)
     epochs = read_epochs(train_json.parent / "logs")
     assert {"val/col_auroc", "val/col_acc", "val/f1@4", "train/loss_epoch"} <= set(epochs.columns)
-    assert (train_json.parent / "curves.png").exists() and any((train_json.parent / "logs_tensorboard").rglob("events.*"))
+    assert (train_json.parent / "curves.png").exists()
     result = json.loads((Path(folder) / "result.json").read_text())
     assert result["training"]["convergence"] == conv
     out = tmp_path / "both.png"
@@ -168,3 +168,18 @@ def test_run_honours_a_generator_override(tmp_path, tiny_data_root, capsys):
         main(["run", "model=prior", "data=synth_tiny", "protocol=smoke", f"paths.data={tiny_data_root}",
               f"paths.runs={tmp_path}", "data.generator.seed=5"])
     assert "differs in seed" in capsys.readouterr().err
+
+
+def test_tensorboard_logger_without_the_package_names_the_extra(tmp_path, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_tensorboard(name, *args, **kwargs):
+        if name == "tensorboard":
+            raise ImportError("no tensorboard")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_tensorboard)
+    with pytest.raises(BenchmarkError, match=r"trainer.logger=tensorboard needs the tensorboard package: .*\[tensorboard\]"):
+        make_logger("tensorboard", tmp_path)
