@@ -35,7 +35,7 @@ class Prior(nn.Module):
 
     def fit_labels(self, col: Tensor, joint: Tensor) -> None:
         """Col frequency over all windows; joint frequencies over positive windows, where the
-        joint term is trained and evaluated (DESIGN §2-3)."""
+        joint term is trained and evaluated (docs/spec.md §2-3)."""
         if col.dim() != 1 or joint.shape != (col.shape[0], NUM_JOINTS) or col.numel() == 0:
             raise BenchmarkError(
                 f"adapter 'prior': fit_labels needs col [N] and joint [N, {NUM_JOINTS}] with N > 0, "

@@ -1,4 +1,4 @@
-"""The task's fixed constants (DESIGN.md §2). Every module imports them from here."""
+"""The task's fixed constants (docs/spec.md §2). Every module imports them from here."""
 from __future__ import annotations
 
 from typing import Final

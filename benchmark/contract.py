@@ -1,4 +1,4 @@
-"""What an adapter returns, and the check the harness runs on it (DESIGN.md §5).
+"""What an adapter returns, and the check the harness runs on it (docs/spec.md §5).
 
 The harness owns losses, activations and metrics, so an adapter returns raw logits only;
 ``validate_output`` turns a wrong shape or a NaN into a one-line error naming the adapter

@@ -1,1 +1,1 @@
-"""Datasets on disk, splits and the PyTorch loader (DESIGN §4)."""
+"""Datasets on disk, splits and the PyTorch loader (docs/spec.md §4)."""

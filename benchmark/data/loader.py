@@ -1,4 +1,4 @@
-"""The PyTorch dataset of windows (DESIGN §4): memmap slicing plus heatmaps built on the fly.
+"""The PyTorch dataset of windows (docs/spec.md §4): memmap slicing plus heatmaps built on the fly.
 
 Heatmaps are built here from the stored collision pixels so the Gaussian width is a loader
 setting, not baked into the data. Smoothing is two small matrix products (a separable Gaussian
@@ -67,7 +67,7 @@ def frames_to_input(x: np.ndarray, modality: str) -> torch.Tensor:
 
 
 class WindowDataset(TorchDataset):
-    """The windows of one split subset, as dicts of tensors per DESIGN §4."""
+    """The windows of one split subset, as dicts of tensors per docs/spec.md §4."""
 
     def __init__(self, dataset: Dataset | Path, split: Split, subset: str, *, views: str | Sequence[str] = "all",
                  modality: str = "rgb", heatmap_sigma: float = 2.0) -> None:

@@ -1,6 +1,6 @@
 """Pictures of one sample: every view and input frame (RGB, depth, heatmap) and a top-down plan.
 
-Looking at these before trusting a number is part of the workflow (DESIGN §8): they show
+Looking at these before trusting a number is part of the workflow (docs/spec.md §8): they show
 whether cameras face sensible directions, depth is exact and labels land on the right pixels.
 """
 from __future__ import annotations

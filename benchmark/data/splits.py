@@ -179,7 +179,7 @@ def make_split(dataset: Dataset, seed: int = DEFAULT_SEED) -> dict[str, Any]:
     n_unseen = max(1, int(round(UNSEEN_SCENE_SHARE * len(scenes))))
     unseen = set(order[:n_unseen])
     # Only sequences with a window: a rollout colliding at step 29 passes the >= 30 steps rule
-    # (DESIGN §2) but its one window ends after the collision, so it has none.
+    # (docs/spec.md §2) but its one window ends after the collision, so it has none.
     seqs = dataset.sequences[dataset.sequences["sequence_id"].isin(dataset.windows["sequence_id"])]
     seqs = seqs.sort_values("sequence_id")
     held = sorted(seqs.loc[seqs["scene_id"].isin(unseen), "sequence_id"])

@@ -1,4 +1,4 @@
-"""Label statistics of a dataset (DESIGN §8 asks for them per tier): computed from labels only."""
+"""Label statistics of a dataset (docs/spec.md §8 asks for them per tier): computed from labels only."""
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any

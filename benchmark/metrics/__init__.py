@@ -1,4 +1,4 @@
-"""Metrics of DESIGN §3: Col, grouped P/R/F1, KL, calibration, bootstrap intervals."""
+"""Metrics of docs/spec.md §3: Col, grouped P/R/F1, KL, calibration, bootstrap intervals."""
 from benchmark.metrics.core import (
     ECE_BINS,
     RESOLUTIONS,

@@ -1,4 +1,4 @@
-"""Every metric of DESIGN §3 with sequence-resampled bootstrap intervals.
+"""Every metric of docs/spec.md §3 with sequence-resampled bootstrap intervals.
 
 Each metric is a function of *per-sequence sums* of per-window quantities (correct
 decisions, per-window P/R/F1 on positives, per-group TP/FP/FN, squared errors, calibration

@@ -1,4 +1,4 @@
-"""Heatmap KL of DESIGN §3, kept as per-window sums and counts.
+"""Heatmap KL of docs/spec.md §3, kept as per-window sums and counts.
 
 Returning sums and counts per window (instead of one mean) lets the runner stream maps in
 chunks and lets the bootstrap resample whole sequences: the mean over a resample is the
@@ -13,7 +13,7 @@ import numpy as np
 
 from benchmark.errors import BenchmarkError
 
-#: Saliency-benchmark epsilon (DESIGN §3).
+#: Saliency-benchmark epsilon (docs/spec.md §3).
 KL_EPS = 1e-7
 
 

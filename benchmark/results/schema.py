@@ -1,4 +1,4 @@
-"""The versioned ``result.json`` of one run (DESIGN §6): dataclasses, JSON round-trip, validation.
+"""The versioned ``result.json`` of one run (docs/spec.md §6): dataclasses, JSON round-trip, validation.
 
 Validation is strict (unknown fields are errors too) so a typo in a hand-edited or
 foreign result file is caught before it reaches a table. Metric values are fractions in

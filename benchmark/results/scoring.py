@@ -1,4 +1,4 @@
-"""Validate and score per-window prediction files (DESIGN §6 ``run`` and ``score``).
+"""Validate and score per-window prediction files (docs/spec.md §6 ``run`` and ``score``).
 
 A prediction file is ``predictions.parquet`` with columns ``sample_id`` (str),
 ``col_prob`` (float) and ``joint_prob`` (list of 10 floats), optionally with ``maps.npy``

@@ -97,7 +97,7 @@ def joint_positions(shape: BodyShape, pose: Pose) -> np.ndarray:
 
 # Collision parts: capsules (joint a, joint b, radius at girth 1 and height 1.72). a == b marks
 # the head (an ear-to-ear capsule above the head joint) and the hands (beyond the wrist). All are
-# capsules because MuJoCo reports one contact for a sphere, and a collision needs two (DESIGN §2).
+# capsules because MuJoCo reports one contact for a sphere, and a collision needs two (docs/spec.md §2).
 PARTS: tuple[tuple[str, str, float], ...] = (
     ("left_hip", "right_hip", 0.11), ("pelvis", "spine2", 0.13), ("spine2", "neck", 0.13),
     ("left_shoulder", "right_shoulder", 0.07), ("neck", "head", 0.05), ("head", "head", 0.09),

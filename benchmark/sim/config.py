@@ -18,7 +18,7 @@ class SynthConfig:
     """Everything that decides a generated dataset; (seed, scene index) fixes each scene.
 
     ``sequences_per_scene`` is the number of attempted rollouts per scene: rollouts that
-    collide before step 30 are dropped (DESIGN §2), so a scene keeps at most that many.
+    collide before step 30 are dropped (docs/spec.md §2), so a scene keeps at most that many.
     """
 
     name: str

@@ -1,4 +1,4 @@
-"""Window and horizon arithmetic (DESIGN §2), as pure functions so the rule is testable alone."""
+"""Window and horizon arithmetic (docs/spec.md §2), as pure functions so the rule is testable alone."""
 from __future__ import annotations
 
 from benchmark.constants import HORIZON, STRIDE, WINDOW

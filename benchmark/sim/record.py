@@ -36,7 +36,7 @@ class ScenePlan:
 
 @dataclass
 class WindowRecord:
-    """One 30-step window (DESIGN §2) with only its model input frames rendered."""
+    """One 30-step window (docs/spec.md §2) with only its model input frames rendered."""
 
     window_index: int
     start_step: int

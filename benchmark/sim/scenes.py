@@ -1,7 +1,7 @@
 """Procedural apartments: rooms with doorways, a furniture catalogue of many heights, MJCF text.
 
 Every piece of geometry is a box or a cylinder (``FurnitureItem``), so plans, MJCF and
-exports share one description. Heights span the body on purpose (DESIGN §8): low pieces
+exports share one description. Heights span the body on purpose (docs/spec.md §8): low pieces
 hit feet and legs, mid pieces hands and torso, overhead pieces the head.
 """
 from __future__ import annotations

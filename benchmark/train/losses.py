@@ -1,4 +1,4 @@
-"""The training loss of DESIGN §2: KL(map) + BCE(col) + Σ_j BCE(joint_j), joints on positives only."""
+"""The training loss of docs/spec.md §2: KL(map) + BCE(col) + Σ_j BCE(joint_j), joints on positives only."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,7 +29,7 @@ def map_kl(map_logits: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) 
 
 @dataclass(frozen=True)
 class LossWeights:
-    """Weights of the three terms (the protocol's ``loss_weights``); 1/1/1 is DESIGN §2's plain sum."""
+    """Weights of the three terms (the protocol's ``loss_weights``); 1/1/1 is docs/spec.md §2's plain sum."""
 
     col: float = 1.0
     joint: float = 1.0

@@ -1,4 +1,4 @@
-"""The LightningModule: an adapter, the DESIGN §2 loss, the protocol's optimiser and schedule.
+"""The LightningModule: an adapter, the docs/spec.md §2 loss, the protocol's optimiser and schedule.
 
 The harness owns losses and activations; the adapter owns only its network, so any
 registered adapter trains here unchanged.

@@ -1,4 +1,4 @@
-"""A handful of random samples can be memorised: the production loss (DESIGN §2) falls clearly."""
+"""A handful of random samples can be memorised: the production loss (docs/spec.md §2) falls clearly."""
 import pytest
 import torch
 
@@ -18,7 +18,7 @@ def test_overfits_a_few_samples(name):
     frames = 0.5 * torch.rand(N, 2, NUM_FRAMES, 3, S, S) + torch.linspace(0, 0.5, N).view(N, 1, 1, 1, 1, 1)
     col = torch.tensor([1.0, 0.0, 1.0, 0.0])
     joint = (torch.rand(N, 10) > 0.7).float()
-    # one Gaussian blob per map, like the heatmap targets of DESIGN §2
+    # one Gaussian blob per map, like the heatmap targets of docs/spec.md §2
     centre = torch.rand(N, 2, NUM_FRAMES, 2, 1, 1) * S
     yy, xx = torch.meshgrid(torch.arange(S), torch.arange(S), indexing="ij")
     target = torch.exp(-((yy - centre[..., 0, :, :]) ** 2 + (xx - centre[..., 1, :, :]) ** 2) / 8)

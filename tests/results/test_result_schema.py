@@ -139,7 +139,8 @@ def test_optional_settings_and_kl() -> None:
 
 def test_committed_leaderboard_results_still_load() -> None:
     files = sorted((Path(__file__).resolve().parents[2] / "leaderboards").rglob("results/*.json"))
-    assert files and all(load_result(f).settings == {} for f in files)
+    records = [load_result(f) for f in files]  # results made before `settings` existed load too
+    assert records and all(r.settings == {} or r.settings["protocol"]["name"] == r.protocol for r in records)
 
 
 def test_write_result_never_replaces_a_finished_file(tmp_path: Path) -> None:
