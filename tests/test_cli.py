@@ -2,17 +2,9 @@ import pytest
 
 from benchmark.cli import _parse_shard, main
 from benchmark.errors import BenchmarkError
+from cli_helpers import cli_fails as _fails
 
 
-def _fails(capsys, args, *fragments):
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert err.startswith("copilot-bench: error: ") and err.count("\n") == 1, err
-    for fragment in fragments:
-        assert fragment in err, err
-    return err
 
 
 def test_help_lists_commands(capsys):

@@ -13,6 +13,7 @@ import pytest
 
 from benchmark.errors import BenchmarkError
 from benchmark.locking import dataset_lock_file, folder_lock
+from cli_helpers import cli_fails as _fails
 
 _HOLDER = """
 import sys, time
@@ -88,17 +89,6 @@ def test_unwritable_lock_is_one_line(tmp_path: Path) -> None:
             pass
 
 
-def _fails(capsys, args, *fragments) -> str:
-    from benchmark.cli import main
-
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert err.startswith("copilot-bench: error: ") and err.count("\n") == 1, err
-    for fragment in fragments:
-        assert fragment in err, err
-    return err
 
 
 def test_second_run_of_one_training_is_refused(capsys, tmp_path: Path, tiny_data_root: Path) -> None:

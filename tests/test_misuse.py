@@ -8,17 +8,9 @@ import pandas as pd
 import pytest
 
 from benchmark.cli import main
+from cli_helpers import cli_fails as _fails
 
 
-def _fails(capsys, args, *fragments) -> str:
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert err.startswith("copilot-bench: error: ") and err.count("\n") == 1, err
-    for fragment in fragments:
-        assert fragment in err, err
-    return err
 
 
 @pytest.fixture()

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from benchmark.cli import main
+from cli_helpers import cli_fails as _fails
 
 COMMON = ["model=copilot_3d_st", "model.views=root", "split=unseen_motions", "data=synth_tiny", "protocol=smoke",
           "protocol.max_epochs=3", "bootstrap.replicates=20"]
@@ -23,15 +24,6 @@ def _run(tiny_data_root: Path, runs: Path, *extra: str) -> Path:
     return result.parent
 
 
-def _fails(capsys, args, *fragments) -> str:
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert err.startswith("copilot-bench: error: ") and err.count("\n") == 1, err
-    for fragment in fragments:
-        assert fragment in err, err
-    return err
 
 
 @pytest.fixture(scope="module")
