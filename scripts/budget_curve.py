@@ -24,12 +24,10 @@ VIEWS = {"copilot_4d_stv_full": "all", "time2col": "root"}
 
 def run_point(model: str, factor: float, *, runs: Path, base_runs: Path | None, epochs: int) -> None:
     """One point; 1x with ``base_runs`` is the committed protocol's own run (reused when finished)."""
-    if factor == 1 and base_runs:
-        cli(["run", f"model={model}", f"model.views={VIEWS[model]}", f"split={SPLIT}", "protocol=cpu",
-             f"paths.runs={base_runs}"])
-        return
-    cli(["run", f"model={model}", f"model.views={VIEWS[model]}", f"split={SPLIT}", "protocol=cpu",
-         f"protocol.max_epochs={round(epochs * factor)}", f"paths.runs={runs / f'{factor:g}x'}"])
+    base = factor == 1 and base_runs is not None
+    budget = [] if base else [f"protocol.max_epochs={round(epochs * factor)}"]
+    cli(["run", f"model={model}", f"model.views={VIEWS[model]}", f"split={SPLIT}", "protocol=cpu", *budget,
+         f"paths.runs={base_runs if base else runs / f'{factor:g}x'}"])
 
 
 def points(runs: Path, base_runs: Path | None) -> list[dict]:

@@ -102,15 +102,19 @@ def input_stats(data: Path, *, windows: int = 600, seed: int = 0) -> dict[str, t
     return {"rgb": (float(rgb.mean()), float(rgb.std())), "depth": (float(depth.mean()), float(depth.std()))}
 
 
+def _cell(summary: dict, key: str, spec: str, scale: float = 1.0) -> str:
+    return "—" if summary.get(key) is None else format(summary[key] * scale, spec)
+
+
 def table(out: Path) -> str:
     rows = ["| model | views | variant | best epoch | val col AUROC | val Col | val F1@4 | still improving | train s |",
             "|---|---|---|---|---|---|---|---|---|"]
     for f in sorted(out.glob("*.json")):
         s = json.loads(f.read_text())
         c = s.get("convergence") or {}
-        fmt = lambda k, scale=1.0: "—" if c.get(k) is None else f"{c[k] * scale:.3f}" if scale == 1 else f"{c[k] * scale:.1f}"  # noqa: E731
         rows.append(f"| {s['model']} | {s['views'] or 'default'} | {s['variant']} | {c.get('best_epoch')} | "
-                    f"{fmt('best_col_auroc')} | {fmt('best_col_acc', 100)} | {fmt('best_f1@4', 100)} | "
+                    f"{_cell(c, 'best_col_auroc', '.3f')} | {_cell(c, 'best_col_acc', '.1f', 100)} | "
+                    f"{_cell(c, 'best_f1@4', '.1f', 100)} | "
                     f"{c.get('still_improving')} | {s['train_wall_s']} |")
     return "\n".join(rows)
 

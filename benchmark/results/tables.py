@@ -200,15 +200,16 @@ def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:
 def _publish_artifact(file: Path, target: Path, sha256: str, record: ResultRecord) -> None:
     """Copy a run's predictions or weights beside its published result, refusing a file whose
     bytes no longer match the hash its result recorded (a table must not point at other numbers)."""
-    from benchmark.atomic import sha256_file
+    import hashlib
 
     if not file.is_file():
         raise BenchmarkError(f"{record.source} lists {file} as an artifact, but it is missing")
-    actual = sha256_file(file)
+    data = file.read_bytes()  # read once: the bytes hashed are the bytes published
+    actual = hashlib.sha256(data).hexdigest()
     if actual != sha256:
         raise BenchmarkError(f"{file} has sha256 {actual[:12]}…, but {record.source} recorded {sha256[:12]}…; "
                              "it was changed after evaluation")
-    atomic_write_bytes(target, file.read_bytes())
+    atomic_write_bytes(target, data)
 
 
 def _load(result_files: Sequence[Path]) -> list[ResultRecord]:

@@ -24,7 +24,7 @@ SCHEDULERS = ("constant", "cosine", "multistep")
 #: What each epoch's validation logs besides the loss terms (computed on the whole val pass).
 VAL_METRICS = {"val/col_auroc": "col_auroc", "val/col_acc": "col_acc", "val/f1@4": "f1@4"}
 #: Parameters that never get weight decay: biases, norm scales and the learned embeddings.
-NO_DECAY_MARKERS = ("pos_", "cls_token")
+NO_DECAY_MARKERS = ("pos_",)
 
 
 class CollisionModule(L.LightningModule):
