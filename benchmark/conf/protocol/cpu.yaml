@@ -17,7 +17,7 @@ heatmap_sigma: 2.0
 num_workers: 0
 optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 0.05, momentum: 0.0}
 scheduler: {name: cosine, milestones: [], gamma: 1.0, warmup_fraction: 0.05}
-# The col term weighs 5x: the map KL (~3-6) and the joint sum (10 BCEs) otherwise dominate the
+# The col term weighs 5x: the map KL (3.4) and the joint sum (10 BCEs, 3.5) otherwise dominate the
 # backbone's gradient. Model selection: the col BCE over the whole val subset (626 windows).
 # Measured one change at a time on val: docs/protocol.md, scripts/recipe.py.
 loss_weights: {col: 5.0, joint: 1.0, map: 1.0}
