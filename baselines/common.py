@@ -58,6 +58,12 @@ class TransformerSize:
     #: Std of a truncated-normal init of the linear layers (TimeSformer's is 0.02); 0 keeps
     #: PyTorch's default initialisation, which did as well on val (docs/protocol.md).
     init_std: float = 0.0
+    #: Start of the position embeddings: ``normal`` (std 0.02, as TimeSformer) or ``sincos`` (fixed-
+    #: frequency 2D sine-cosine over the patch grid, 1D over time and view, then trained as usual).
+    pos_init: str = "normal"
+
+
+POS_INITS: tuple[str, ...] = ("normal", "sincos")
 
 
 #: "cpu" is chosen from the profile in docs/adapters.md; "paper" is the paper's backbone.
@@ -114,6 +120,19 @@ def standardize(frames: Tensor, modality: str) -> Tensor:
     evaluation, ``avoid`` and ``predict`` all see the same input."""
     mean, std = INPUT_STATS[modality]
     return (frames - mean) / std
+
+
+def sincos_1d(positions: Tensor, dim: int) -> Tensor:
+    """``[P] -> [P, dim]``: sines then cosines of the positions at ``dim / 2`` geometric frequencies."""
+    freqs = 1.0 / 10000 ** (torch.arange(dim // 2, dtype=torch.float64) / max(dim // 2, 1))
+    angles = positions.double()[:, None] * freqs[None]
+    return torch.cat([angles.sin(), angles.cos()], dim=1).float()
+
+
+def sincos_grid(grid: int, dim: int) -> Tensor:
+    """``[grid * grid, dim]``: half the channels encode the row, half the column (row-major patches)."""
+    rows, cols = torch.meshgrid(torch.arange(grid), torch.arange(grid), indexing="ij")
+    return torch.cat([sincos_1d(rows.flatten(), dim // 2), sincos_1d(cols.flatten(), dim // 2)], dim=1)
 
 
 def init_transformer_(module: nn.Module, *, std: float) -> None:
@@ -241,6 +260,10 @@ class TransformerAdapter(nn.Module):
         check_geometry(adapter=self.NAME, image_size=image_size, stride=cfg.patch, map_stride=cfg.map_stride)
         if cfg.dim % cfg.heads:
             raise BenchmarkError(f"adapter {self.NAME!r}: dim {cfg.dim} is not divisible by heads {cfg.heads}")
+        if cfg.pos_init not in POS_INITS:
+            raise unknown_name("pos_init", cfg.pos_init, POS_INITS)
+        if cfg.pos_init == "sincos" and cfg.dim % 4:
+            raise BenchmarkError(f"adapter {self.NAME!r}: pos_init 'sincos' needs dim divisible by 4, got {cfg.dim}")
         if cfg.attention not in ATTENTION_IMPLS:
             raise BenchmarkError(
                 f"adapter {self.NAME!r}: unknown attention {cfg.attention!r}. Valid: {', '.join(ATTENTION_IMPLS)}"
@@ -255,6 +278,11 @@ class TransformerAdapter(nn.Module):
         self.pos_space = nn.Parameter(torch.randn(grid * grid, cfg.dim) * 0.02)
         self.pos_time = nn.Parameter(torch.randn(NUM_FRAMES, cfg.dim) * 0.02)
         self.pos_view = nn.Parameter(torch.randn(len(self.views), cfg.dim) * 0.02)
+        if cfg.pos_init == "sincos":
+            with torch.no_grad():
+                self.pos_space.copy_(sincos_grid(grid, cfg.dim))
+                self.pos_time.copy_(sincos_1d(torch.arange(NUM_FRAMES), cfg.dim))
+                self.pos_view.copy_(sincos_1d(torch.arange(len(self.views)), cfg.dim))
         self.blocks = nn.ModuleList(
             Block(dim=cfg.dim, heads=cfg.heads, mlp_ratio=cfg.mlp_ratio, stages=self.STAGES, impl=cfg.attention)
             for _ in range(cfg.depth)

@@ -23,7 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: the committed defaults are. ``OLD`` is the protocol before this recipe: raw inputs, PyTorch's
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
-       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6}
+       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}}
 #: Variant name -> the levers it changes from OLD; each row adds one change to one above it.
 VARIANTS: dict[str, dict] = {
     "before": {},
@@ -46,6 +46,18 @@ VARIANTS.update({
     "final": {**_R, "col": 5.0, "lr": 1e-3, "init_std": 0.0, "decay_all": True},
     "final_nonorm": {**_R, "col": 5.0, "lr": 1e-3, "init_std": 0.0, "decay_all": True, "input_norm": False},
 })
+_F = VARIANTS["final"]
+#: Capacity levers on top of the committed protocol: the ``cpu`` size preset's fields
+#: (``baselines.common.TransformerSize``) overridden one at a time.
+VARIANTS.update({
+    "final_patch4": {**_F, "size": {"patch": 4}},
+    "final_depth4": {**_F, "size": {"depth": 4}},
+    "final_dim192": {**_F, "size": {"dim": 192, "heads": 4}},
+    "final_lr3e-3": {**_F, "lr": 3e-3},
+    "final_sincos": {**_F, "size": {"pos_init": "sincos"}},
+    # A diagnostic, not a candidate: no attention block at all (patch embedding, mean pool, head).
+    "final_depth0": {**_F, "size": {"depth": 0}},
+})
 
 
 def lever_overrides(levers: dict, model: str) -> list[str]:
@@ -56,7 +68,7 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.monitor.metric={v['monitor']}", "protocol.monitor.mode=min",
            f"protocol.limit_val_batches={v['val_batches']}", f"protocol.loss_weights.col={v['col']}",
            f"protocol.loss_weights.joint={v['joint']}", f"protocol.optimizer.lr={v['lr']}",
-           f"protocol.max_epochs={v['epochs']}"]
+           f"protocol.max_epochs={v['epochs']}", *(f"+model.options.{k}={x}" for k, x in v["size"].items())]
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 

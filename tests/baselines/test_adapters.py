@@ -62,6 +62,8 @@ def test_time2col_channels_last_matches_default():
         ("copilot_3d_st", {"map_stride": 16}, "map_stride 16 must be a power of two between 1 and 8"),
         ("copilot_4d_stv_div", {"dim": 10, "heads": 4}, "dim 10 is not divisible by heads 4"),
         ("copilot_4d_stv_full", {"attention": "flash"}, "unknown attention 'flash'. Valid: sdpa, manual"),
+        ("copilot_3d_st", {"pos_init": "learned"}, "unknown pos_init 'learned'.*Valid: normal, sincos"),
+        ("copilot_3d_st", {"pos_init": "sincos", "dim": 18}, "pos_init 'sincos' needs dim divisible by 4, got 18"),
         ("time2col", {"map_stride": 3}, "map_stride 3 must be a power of two between 1 and 4"),
         ("prior", {"dim": 4}, "'prior' takes no size options, got dim"),
     ],
@@ -70,6 +72,22 @@ def test_build_errors(name, options, message):
     options = {"image_size": S, **options}
     with pytest.raises(BenchmarkError, match=message):
         build_adapter(name, size="tiny", **options)
+
+
+def test_sincos_position_init():
+    """Row and column halves of a patch's embedding are sin/cos of its grid coordinates; time and view 1D."""
+    model = build_adapter("copilot_4d_stv_full", views="all", size="tiny", image_size=S, pos_init="sincos")
+    dim, grid = model.cfg.dim, S // model.cfg.patch
+    half = dim // 2
+    row, col = 2, 3
+    token = model.pos_space[row * grid + col].detach()
+    freqs = 1.0 / 10000 ** (torch.arange(half // 2, dtype=torch.float64) / (half // 2))
+    expected_row = torch.cat([torch.sin(row * freqs), torch.cos(row * freqs)]).float()
+    expected_col = torch.cat([torch.sin(col * freqs), torch.cos(col * freqs)]).float()
+    torch.testing.assert_close(token, torch.cat([expected_row, expected_col]))
+    freqs_1d = 1.0 / 10000 ** (torch.arange(half, dtype=torch.float64) / half)
+    torch.testing.assert_close(model.pos_time[4].detach(), torch.cat([torch.sin(4 * freqs_1d), torch.cos(4 * freqs_1d)]).float())
+    assert model.pos_view.shape == (len(VIEWS), dim) and model.pos_space.requires_grad
 
 
 @pytest.mark.parametrize("name", ["copilot_4d_stv_full", "time2col"])
