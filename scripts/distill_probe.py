@@ -10,6 +10,8 @@ then scored on the whole ``val`` subset; no test subset is read. It is a diagnos
 protocol: a depth-pretrained RGB model has seen depth labels in training.
 
     .venv/bin/python scripts/distill_probe.py --model copilot_3d_st --views root --pretrain-steps 600
+
+The report goes to ``--out`` (leaderboards/synth_small/cpu/recipe/ by default).
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ import json
 import math
 import os
 import time
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -114,7 +117,11 @@ def main() -> None:
     parser.add_argument("--data", default="data/synth_small")
     parser.add_argument("--pretrain-steps", type=int, default=600)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu/recipe"),
+                        help="folder of the JSON report (distill_probe__<model>-<views>__<steps>.json)")
     args = parser.parse_args()
+    if args.pretrain_steps < 1:
+        parser.error(f"--pretrain-steps must be at least 1, got {args.pretrain_steps}")
     dataset = open_dataset(args.data)
     split = split_for_dataset(dataset)
     sets = {name: WindowDataset(dataset, split, subset, views=args.views, modality=modality)
@@ -131,6 +138,9 @@ def main() -> None:
         finetune(adapter, sets["train"], args.seed)
         report[arm] = {**val_auroc(adapter, sets["val"]), "wall_s": round(time.perf_counter() - started, 1)}
         print(json.dumps(report), flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"distill_probe__{args.model}-{args.views}__{args.pretrain_steps}.json").write_text(
+        json.dumps(report, indent=1) + "\n")
 
 
 if __name__ == "__main__":

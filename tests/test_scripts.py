@@ -13,6 +13,24 @@ def test_bench_adapters_names_an_unknown_configuration():
     assert "unknown configuration(s) '4d_full nope'; valid: '4d_full cpu default'" in out.stderr
 
 
+def _refused(script: str, *args: str) -> str:
+    out = subprocess.run([sys.executable, f"scripts/{script}", *args], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 2, out.stderr
+    return out.stderr
+
+
+def test_recipe_names_an_unknown_variant():
+    assert "unknown variant 'final_nope'; valid: before, norm," in _refused("recipe.py", "final_nope")
+
+
+def test_distill_probe_refuses_no_pretraining():
+    assert "--pretrain-steps must be at least 1, got 0" in _refused("distill_probe.py", "--pretrain-steps", "0")
+
+
+def test_budget_curve_names_an_unknown_model():
+    assert "invalid choice: 'vit'" in _refused("budget_curve.py", "--model", "vit")
+
+
 def _bench_runtime():
     """scripts/bench_runtime.py as a module, called in-process (a subprocess would re-import torch)."""
     import importlib.util
