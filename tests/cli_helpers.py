@@ -1,5 +1,4 @@
-"""Shared test helper for CLI error paths (importable from every test folder: tests/ is on sys.path
-through its conftest)."""
+"""Shared test helper for CLI error paths (``from tests.cli_helpers import cli_fails`` in every test folder)."""
 from __future__ import annotations
 
 import pytest

@@ -2,7 +2,7 @@ import pytest
 
 from benchmark.cli import _parse_shard, main
 from benchmark.errors import BenchmarkError
-from cli_helpers import cli_fails as _fails
+from tests.cli_helpers import cli_fails as _fails
 
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from benchmark.errors import BenchmarkError
 from benchmark.locking import dataset_lock_file, folder_lock
-from cli_helpers import cli_fails as _fails
+from tests.cli_helpers import cli_fails as _fails
 
 _HOLDER = """
 import sys, time
@@ -113,7 +113,7 @@ def test_second_generate_is_refused(capsys, tmp_path: Path) -> None:
 
 
 def test_one_process_per_shard(tmp_path: Path) -> None:
-    from data.fake_sim import FakeConfig, fake_simulate  # tests/ is on sys.path
+    from tests.data.fake_sim import FakeConfig, fake_simulate
 
     from benchmark.data.generate import generate_dataset
 

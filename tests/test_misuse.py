@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from benchmark.cli import main
-from cli_helpers import cli_fails as _fails
+from tests.cli_helpers import cli_fails as _fails
 
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from benchmark.errors import BenchmarkError
 from benchmark.validation import check_overrides
-from cli_helpers import cli_fails as _fails
+from tests.cli_helpers import cli_fails as _fails
 
 
 

@@ -15,7 +15,7 @@ from benchmark.metrics import (
     paired_bootstrap,
 )
 from benchmark.metrics.bootstrap import percentile_interval, replicate_weights, sequence_codes
-from test_metrics_core import random_case, tiny
+from tests.metrics.test_metrics_core import random_case, tiny
 
 
 def test_fixed_seed_is_deterministic_and_seed_matters() -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
-from result_factory import result_dict
-from test_replicates import _kl, _predictions, _record
+from tests.results.result_factory import result_dict
+from tests.results.test_replicates import _kl, _predictions, _record
 
 from benchmark.results.forest import FOREST_METRICS, PlotRow, stem, write_comparisons
 from benchmark.results.schema import validate_result

@@ -9,7 +9,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from result_factory import result_dict
+from tests.results.result_factory import result_dict
 
 from benchmark.results.tables import TABLES, build_tables, collect_results
 

@@ -7,8 +7,8 @@ import struct
 from pathlib import Path
 
 import pytest
-from browser import Browser, find_chromium
-from result_factory import result_dict
+from tests.results.browser import Browser, find_chromium
+from tests.results.result_factory import result_dict
 
 from benchmark.results.tables import build_tables
 

@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
-from result_factory import result_dict
+from tests.results.result_factory import result_dict
 
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import kl_terms

@@ -14,7 +14,7 @@ from benchmark.metrics import MetricValue
 from benchmark.results import rescore
 from benchmark.results.rescore import COMPARE_METRICS, compare_command, format_metric, score_command
 from benchmark.results.scoring import paired_bootstrap, score, write_predictions
-from test_result_scoring import labels, maps, predictions
+from tests.results.test_result_scoring import labels, maps, predictions
 
 
 class _Targets:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from result_factory import result_dict
+from tests.results.result_factory import result_dict
 
 from benchmark.results.plots import write_plots
 from benchmark.results.schema import validate_result

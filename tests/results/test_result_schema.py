@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 import pytest
-from result_factory import result_dict
+from tests.results.result_factory import result_dict
 
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import MetricValue

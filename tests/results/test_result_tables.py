@@ -5,8 +5,8 @@ import json
 from pathlib import Path
 
 import pytest
-from paper_tex import parse_paper_tables
-from result_factory import result_dict
+from tests.results.paper_tex import parse_paper_tables
+from tests.results.result_factory import result_dict
 
 from benchmark.errors import BenchmarkError
 from benchmark.results.tables import TABLES, build_tables, collect_results, paper_reference, publish_result

@@ -5,7 +5,7 @@ import json
 import shutil
 
 import pytest
-from result_factory import result_dict
+from tests.results.result_factory import result_dict
 
 from benchmark.avoid.report import SCHEMA_VERSION as AVOIDANCE_SCHEMA
 from benchmark.avoid.report import publish_avoidance

@@ -10,15 +10,7 @@ from benchmark.errors import BenchmarkError
 from benchmark.registry import build_adapter
 from benchmark.train.checkpoint import load_model, save_model
 from benchmark.train.module import CollisionModule, check_optim_names
-
-
-def _fails(capsys, args, *fragments):
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    for fragment in fragments:
-        assert fragment in err, err
+from tests.cli_helpers import cli_fails as _fails
 
 
 def test_unknown_optimizer_and_scheduler():

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from benchmark.cli import main
-from cli_helpers import cli_fails as _fails
+from tests.cli_helpers import cli_fails as _fails
 
 COMMON = ["model=copilot_3d_st", "model.views=root", "split=unseen_motions", "data=synth_tiny", "protocol=smoke",
           "protocol.max_epochs=3", "bootstrap.replicates=20"]
