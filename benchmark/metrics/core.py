@@ -1,5 +1,7 @@
 """Every metric of docs/spec.md §3 with sequence-resampled bootstrap intervals.
 
+The metrics are the entries of :mod:`benchmark.metrics.table`; this module sums the statistics
+they read per sequence and applies them to the totals and to every bootstrap replicate.
 Each metric is a function of *per-sequence sums* of per-window quantities (correct
 decisions, per-window P/R/F1 on positives, per-group TP/FP/FN, squared errors, calibration
 gaps, KL sums, score histograms). The point estimate applies the function to the total
@@ -27,29 +29,34 @@ Conventions (also in docs/metrics.md):
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from functools import cached_property, partial
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from sklearn.metrics import precision_recall_curve, roc_auc_score
 from threadpoolctl import threadpool_limits
 
-from benchmark.constants import GROUPS, NUM_JOINTS
+from benchmark.constants import NUM_JOINTS
 from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.metrics import table
 from benchmark.metrics.bootstrap import percentile_interval, replicate_weights, sequence_codes
 from benchmark.metrics.kl import KLTerms
+from benchmark.metrics.table import (
+    ECE_BINS,
+    SCORE_STATISTICS,
+    THRESHOLD,
+    Metric,
+    View,
+    Windows,
+    active_metrics,
+    calibration_bins,
+    metric_names,
+)
 
-THRESHOLD = 0.5
-ECE_BINS = 15
 RANK_BINS = 1000
-RESOLUTIONS: tuple[int, ...] = (4, 6, 10)
 #: At most this many points of the stored precision-recall curve.
 PR_POINTS = 200
-#: Name prefix of the secondary metrics gated by the predicted collision.
-GATED = "gated_"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,90 +118,6 @@ class Scores:
     replicates: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def metric_names(*, kl: bool) -> tuple[str, ...]:
-    """All metric names in report order (``kl`` and ``gated_kl`` only when heatmaps were scored)."""
-    names = ["col_acc"]
-    for average in ("", "_micro", "_macro"):
-        names += [f"{kind}@{n}{average}" for n in RESOLUTIONS for kind in ("prec", "rec", "f1")]
-    names += ["col_auroc", "col_ap", "col_ece", "col_brier"]
-    names += [f"{GATED}{kind}@{n}" for n in RESOLUTIONS for kind in ("prec", "rec", "f1")]
-    return tuple(names + ["kl", f"{GATED}kl"] if kl else names)
-
-
-def group_any(joint: np.ndarray, n_groups: int) -> np.ndarray:
-    """[N, 10] booleans -> [N, G]: a group is positive when any member joint is."""
-    columns = np.ascontiguousarray(joint.T)
-    return np.stack([np.logical_or.reduce(columns[list(members)], axis=0) for members in GROUPS[n_groups]], axis=1)
-
-
-def calibration_bins(prob: np.ndarray) -> np.ndarray:
-    """Equal-width bin of each probability; 1.0 falls into the last bin."""
-    return np.minimum((prob * ECE_BINS).astype(np.intp), ECE_BINS - 1)
-
-
-def _div(num: np.ndarray, den: np.ndarray, *, zero: float = np.nan) -> np.ndarray:
-    """num/den, with ``zero`` where den == 0 (NaN marks an undefined replicate)."""
-    return np.where(den > 0, num / np.where(den > 0, den, 1.0), zero)
-
-
-def _prf(kind: str, tp: np.ndarray, fp: np.ndarray, fn: np.ndarray) -> np.ndarray:
-    """Precision, recall or F1 from counts, 0 on 0/0 (``zero_division=0``)."""
-    if kind == "prec":
-        return _div(tp, tp + fp, zero=0.0)
-    if kind == "rec":
-        return _div(tp, tp + fn, zero=0.0)
-    return _div(2 * tp, 2 * tp + fp + fn, zero=0.0)
-
-
-View = Callable[[str], np.ndarray]
-
-
-def _samples(view: View, *, n: int, kind: str, prefix: str = "") -> np.ndarray:
-    return _div(view(f"{prefix}{kind}@{n}"), view("pos"))
-
-
-def _micro(view: View, *, n: int, kind: str) -> np.ndarray:
-    tp, fp, fn = (view(f"{c}@{n}").sum(axis=-1) for c in ("tp", "fp", "fn"))
-    return np.where(view("pos") > 0, _prf(kind, tp, fp, fn), np.nan)
-
-
-def _macro(view: View, *, n: int, kind: str) -> np.ndarray:
-    tp, fp, fn = (view(f"{c}@{n}") for c in ("tp", "fp", "fn"))
-    return np.where(view("pos") > 0, _prf(kind, tp, fp, fn).mean(axis=-1), np.nan)
-
-
-def _statistics(*, kl: bool) -> dict[str, Callable[[View], np.ndarray]]:
-    """Metric name -> function of (resampled) sums; vectorised over a leading replicate axis."""
-    stats: dict[str, Callable[[View], np.ndarray]] = {
-        "col_acc": lambda v: _div(v("correct"), v("n")),
-        "col_ece": lambda v: _div(np.abs(v("ece_gap")).sum(axis=-1), v("n")),
-        "col_brier": lambda v: _div(v("sq_err"), v("n")),
-    }
-    for n in RESOLUTIONS:
-        for kind in ("prec", "rec", "f1"):
-            stats[f"{kind}@{n}"] = partial(_samples, n=n, kind=kind)
-            stats[f"{kind}@{n}_micro"] = partial(_micro, n=n, kind=kind)
-            stats[f"{kind}@{n}_macro"] = partial(_macro, n=n, kind=kind)
-            stats[f"{GATED}{kind}@{n}"] = partial(_samples, n=n, kind=kind, prefix=GATED)
-    if kl:
-        stats["kl"] = lambda v: _div(v("kl_sum"), v("kl_count"))
-        stats[f"{GATED}kl"] = lambda v: _div(v("gated_kl_sum"), v("kl_count"))
-    return stats
-
-
-def _auroc_from_hist(pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
-    """Mann-Whitney AUROC from [B, K] class histograms over ascending score bins (ties = ½)."""
-    below = np.cumsum(neg, axis=-1) - neg
-    return _div((pos * (below + 0.5 * neg)).sum(axis=-1), pos.sum(axis=-1) * neg.sum(axis=-1))
-
-
-def _ap_from_hist(pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
-    """Step-wise average precision (scikit-learn's definition) from [B, K] class histograms."""
-    pos_desc, neg_desc = pos[..., ::-1], neg[..., ::-1]
-    tp, fp = np.cumsum(pos_desc, axis=-1), np.cumsum(neg_desc, axis=-1)
-    return _div((pos_desc * _div(tp, tp + fp, zero=0.0)).sum(axis=-1), pos.sum(axis=-1))
-
-
 def _rank_bins(scores: np.ndarray) -> tuple[np.ndarray, int]:
     """Order-preserving score bins: the distinct values if few, else quantile bins."""
     distinct = np.unique(scores)
@@ -204,8 +127,26 @@ def _rank_bins(scores: np.ndarray) -> tuple[np.ndarray, int]:
     return np.searchsorted(edges, scores, side="right"), len(edges) + 1
 
 
+def _statistics_read(metrics: Sequence[Metric]) -> set[str]:
+    """The statistics ``metrics`` read; an unknown name, or a map statistic read by a metric not
+    marked ``maps`` (it would be missing from predictions without maps), is an error naming both."""
+    known = {s.name: s for s in table.STATISTICS}
+    valid = [*known, *SCORE_STATISTICS]
+    read: set[str] = set()
+    for metric in metrics:
+        for name in metric.statistics:
+            if name not in valid:
+                err = unknown_name("statistic", name, valid)
+                raise BenchmarkError(f"metric {metric.name!r} reads {err}")
+            if name in known and known[name].maps and not metric.maps:
+                raise BenchmarkError(f"metric {metric.name!r} reads map statistic {name!r} but is not marked "
+                                     "maps=True (it would be scored on predictions without maps)")
+            read.add(name)
+    return read
+
+
 class _SequenceSums:
-    """Per-sequence sums [S, m] of everything the metrics need, plus score histograms."""
+    """Per-sequence sums [S, m] of every statistic the active metrics read, plus score histograms."""
 
     def __init__(self, labels: WindowLabels, preds: WindowPredictions, codes: np.ndarray, n_seq: int) -> None:
         # Windows are put in sequence order once, so per-sequence sums are contiguous reductions.
@@ -216,98 +157,54 @@ class _SequenceSums:
         self._slices: dict[str, tuple[slice, bool]] = {}
         y = labels.col[order].astype(bool)
         p = preds.col_prob[order].astype(np.float64)
-        n = len(y)
-        codes = self._codes
-        self._add("n", np.ones(n))
-        self._add("pos", y.astype(np.float64))
-        self._add("correct", ((p >= THRESHOLD) == y).astype(np.float64))
-        self._add("sq_err", (p - y) ** 2)
-        self._add_binned("ece_gap", calibration_bins(p), ECE_BINS, y - p)
-        joint_true = labels.joint[order].astype(bool) & y[:, None]
-        joint_pred = preds.joint_prob[order] >= THRESHOLD
-        # A positive window whose gate stays closed predicts no group: tp = fp = 0, so its
-        # P, R and F1 are 0 (0/0 = 0); an open gate leaves them as they are.
-        gate_open = y & (p >= THRESHOLD)
-        for res in RESOLUTIONS:
-            truth, guess = group_any(joint_true, res), group_any(joint_pred, res) & y[:, None]
-            tp, fp, fn = truth & guess, guess & ~truth, truth & ~guess
-            for name, block in (("tp", tp), ("fp", fp), ("fn", fn)):
-                self._add(f"{name}@{res}", block)
-            counts = [c.sum(axis=1).astype(np.float64) for c in (tp, fp, fn)]
-            for kind in ("prec", "rec", "f1"):
-                per_window = _prf(kind, *counts)
-                self._add(f"{kind}@{res}", per_window * y)
-                self._add(f"{GATED}{kind}@{res}", per_window * gate_open)
-        self.has_kl = preds.kl is not None
-        if preds.kl is not None:
-            kl_sum = preds.kl.sum[order]
-            self._add("kl_sum", kl_sum)
-            self._add("kl_count", preds.kl.count[order])
-            self._add("gated_kl_sum", np.where(p >= THRESHOLD, kl_sum, preds.kl.uniform[order]))
+        kl = None if preds.kl is None else KLTerms(sum=preds.kl.sum[order], count=preds.kl.count[order],
+                                                   uniform=preds.kl.uniform[order])
+        # A negative window scores no joint: its true joints are cleared, its predicted ones ignored.
+        self.windows = Windows(col=y, prob=p, joint=labels.joint[order].astype(bool) & y[:, None],
+                               joint_pred=preds.joint_prob[order] >= THRESHOLD, kl=kl)
+        self.metrics = active_metrics(kl=kl is not None)
+        read = _statistics_read(self.metrics)
+        for statistic in table.STATISTICS:
+            if statistic.name in read:
+                self._add(statistic.name, statistic.per_window(self.windows))
         self._matrix = np.concatenate(self._blocks, axis=1)
         self._matrix32 = self._matrix.astype(np.float32)
-        self._stats = _statistics(kl=self.has_kl)
-        self.names = metric_names(kl=self.has_kl)
-        self._y, self._p = y, p
+        self.names = tuple(m.name for m in self.metrics)
         bins, k = _rank_bins(p)
         self._rank_k = k
         # [2K, S] in CSC form: the product walks sequences in order, reading weight rows sequentially.
         self._hist = sp.csr_matrix(
-            (np.ones(n, dtype=np.float32), (codes, bins + k * y)), shape=(n_seq, 2 * k)
+            (np.ones(len(y), dtype=np.float32), (self._codes, bins + k * y)), shape=(n_seq, 2 * k)
         ).T
 
     def _add(self, name: str, values: np.ndarray) -> None:
         sums = np.add.reduceat(values, self._starts, axis=0, dtype=np.float64)
-        self._register(name, sums[:, None] if values.ndim == 1 else sums, scalar=values.ndim == 1)
-
-    def _add_binned(self, name: str, bins: np.ndarray, n_bins: int, values: np.ndarray) -> None:
-        flat = np.bincount(self._codes * n_bins + bins, weights=values, minlength=self._n_seq * n_bins)
-        self._register(name, flat.reshape(self._n_seq, n_bins), scalar=False)
-
-    def _register(self, name: str, sums: np.ndarray, *, scalar: bool) -> None:
         start = sum(b.shape[1] for b in self._blocks)
-        self._slices[name] = (slice(start, start + sums.shape[1]), scalar)
-        self._blocks.append(sums)
+        self._slices[name] = (slice(start, start + (1 if values.ndim == 1 else sums.shape[1])), values.ndim == 1)
+        self._blocks.append(sums[:, None] if values.ndim == 1 else sums)
 
-    def _view(self, rows: np.ndarray) -> View:
+    def _view(self, rows: np.ndarray, hist: np.ndarray) -> View:
+        """Statistics by name over ``rows`` [B, m] of sums; the score histograms from ``hist`` [B, 2K]."""
+        scores = {"score_neg": hist[:, : self._rank_k], "score_pos": hist[:, self._rank_k :]}
+
         def get(name: str) -> np.ndarray:
+            if name in scores:
+                return scores[name]
             cols, scalar = self._slices[name]
             return rows[:, cols.start] if scalar else rows[:, cols]
 
         return get
 
-    @cached_property
-    def pr_curve(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """(precision, recall) of col over all thresholds, None without a positive window.
-
-        Computed once: it gives both the AP point estimate and the stored curve. Window order
-        does not matter (scikit-learn sums exact 0/1 counts per distinct score).
-        """
-        if not self._y.any():
-            return None
-        precision, recall, _ = precision_recall_curve(self._y, self._p)
-        return precision, recall
-
     def point(self) -> dict[str, float | None]:
-        view = self._view(self._matrix.sum(axis=0, keepdims=True))
-        values = {name: float(fn(view)[0]) for name, fn in self._stats.items()}
-        both = 0 < self._y.sum() < len(self._y)
-        values["col_auroc"] = float(roc_auc_score(self._y, self._p)) if both else np.nan
-        values["col_ap"] = np.nan if self.pr_curve is None else _step_ap(*self.pr_curve)
+        hist = np.asarray(self._hist.sum(axis=1), dtype=np.float64).T
+        view = self._view(self._matrix.sum(axis=0, keepdims=True), hist)
+        values = {m.name: m.exact(self.windows) if m.exact else float(m.function(view)[0]) for m in self.metrics}
         return {name: (None if np.isnan(v) else v) for name, v in values.items()}
 
     def replicates(self, weights: np.ndarray) -> dict[str, np.ndarray]:
-        view = self._view((weights @ self._matrix32).astype(np.float64))
-        out = {name: fn(view) for name, fn in self._stats.items()}
         hist = np.asarray(self._hist @ np.ascontiguousarray(weights.T)).T.astype(np.float64)
-        neg, pos = hist[:, : self._rank_k], hist[:, self._rank_k :]
-        out["col_auroc"], out["col_ap"] = _auroc_from_hist(pos, neg), _ap_from_hist(pos, neg)
-        return out
-
-
-def _step_ap(precision: np.ndarray, recall: np.ndarray) -> float:
-    """``average_precision_score`` from its own curve: the step integral, -0.0 clipped as it does."""
-    return float(max(0.0, -np.sum(np.diff(recall) * precision[:-1])))
+        view = self._view((weights @ self._matrix32).astype(np.float64), hist)
+        return {m.name: m.function(view) for m in self.metrics}
 
 
 def _curves(y: np.ndarray, p: np.ndarray, pr_curve: tuple[np.ndarray, np.ndarray] | None) -> dict[str, Any]:
@@ -384,8 +281,8 @@ def evaluate(labels: WindowLabels, preds: WindowPredictions, *, n_boot: int = 10
         interval = percentile_interval(reps[name])  # None without replicates (n_boot=0)
         low, high = interval if interval else (None, None)
         metrics[name] = MetricValue(value=point[name], ci_low=low, ci_high=high)
-    return Scores(metrics=metrics, counts=counts, curves=_curves(labels.col.astype(bool), preds.col_prob, sums.pr_curve),
-                  replicates=reps if n_boot > 0 else {})
+    curves = _curves(labels.col.astype(bool), preds.col_prob, sums.windows.pr_curve)
+    return Scores(metrics=metrics, counts=counts, curves=curves, replicates=reps if n_boot > 0 else {})
 
 
 def paired_bootstrap(

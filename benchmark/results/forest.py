@@ -18,7 +18,8 @@ from matplotlib.lines import Line2D
 from benchmark.results import plots
 from benchmark.results.plots import plt
 from benchmark.results.replicates import PAIRED_METRICS, paired_difference, pairing_problem
-from benchmark.results.schema import RAW_METRICS, SPLIT_TITLE, SPLITS, ResultRecord
+from benchmark.metrics import PERCENT, metric_info
+from benchmark.results.schema import SPLIT_TITLE, SPLITS, ResultRecord
 
 #: The forest plots, one per metric (file ``forest_<metric with @ as _>.png``).
 FOREST_METRICS: tuple[str, ...] = ("col_acc", "f1@4", "f1@10", "kl", "col_auroc")
@@ -41,14 +42,6 @@ def stem(metric: str) -> str:
     return metric.replace("@", "_")
 
 
-def _scale(metric: str) -> float:
-    return 1.0 if metric in RAW_METRICS else 100.0
-
-
-def _unit(metric: str) -> str:
-    return "nats" if metric in RAW_METRICS else "%"
-
-
 def _height(rows: int) -> float:
     return 1.6 + 0.34 * rows
 
@@ -58,11 +51,12 @@ def _note(ax: plt.Axes, y: float, text: str) -> None:
     ax.text(0.02, y, text, transform=ax.get_yaxis_transform(), va="center", ha="left", fontsize=8, color=_FLOOR)
 
 
-def _forest(rows: Sequence[PlotRow], metric: str, title: str, path: Path) -> Path | None:
+def _forest(rows: Sequence[PlotRow], metric: str, path: Path) -> Path | None:
     shown = [r for r in rows if any(metric in rec.metrics for rec in r.results.values())]
     if not shown:
         return None
-    scale = _scale(metric)
+    info = metric_info(metric)
+    scale, title = info.scale, info.title
     fig, axes = plt.subplots(1, len(SPLITS), figsize=(10, _height(len(shown))), dpi=100, sharex=True, sharey=True,
                              squeeze=False)
     for ax, split in zip(axes[0], SPLITS):
@@ -81,7 +75,7 @@ def _forest(rows: Sequence[PlotRow], metric: str, title: str, path: Path) -> Pat
                 ax.errorbar(scale * value.value, y, xerr=xerr, fmt="o", color=color, markersize=5, capsize=3)
             if (split, metric) in row.paper:
                 ax.plot(row.paper[(split, metric)], y, marker="x", color=_PAPER, markersize=7, linestyle="none")
-        ax.set(title=SPLIT_TITLE[split], xlabel=f"{title} ({_unit(metric)})")
+        ax.set(title=SPLIT_TITLE[split], xlabel=f"{title} ({info.unit})")
         ax.grid(axis="x", alpha=0.3)
     axes[0][0].set_yticks(range(len(shown)), [r.label for r in shown], fontsize=8)
     axes[0][0].set_ylim(len(shown) - 0.5, -0.5)
@@ -95,8 +89,7 @@ def _forest(rows: Sequence[PlotRow], metric: str, title: str, path: Path) -> Pat
     return plots.save_png(fig, path)
 
 
-def _paired(rows: Sequence[PlotRow], reference: PlotRow, split: str, titles: Mapping[str, str],
-            path: Path) -> Path | None:
+def _paired(rows: Sequence[PlotRow], reference: PlotRow, split: str, path: Path) -> Path | None:
     base = reference.results.get(split)
     others = [r for r in rows if r is not reference and split in r.results]
     if base is None or not others:
@@ -109,7 +102,8 @@ def _paired(rows: Sequence[PlotRow], reference: PlotRow, split: str, titles: Map
                              sharey=True, squeeze=False)
     reasons: list[str] = []
     for ax, metric in zip(axes[0], metrics):
-        scale = _scale(metric)
+        info = metric_info(metric)
+        scale = info.scale
         ax.axvline(0.0, color=_FLOOR, linewidth=1)
         for y, row in enumerate(others):
             problem = problems[(row.key, metric)]
@@ -122,8 +116,8 @@ def _paired(rows: Sequence[PlotRow], reference: PlotRow, split: str, titles: Map
             clear = d.ci_low > 0 or d.ci_high < 0
             ax.errorbar(scale * d.diff, y, xerr=[[scale * (d.diff - d.ci_low)], [scale * (d.ci_high - d.diff)]],
                         fmt="o", color=_POINT if clear else _WEAK, markersize=5, capsize=3)
-        better = "lower is better" if metric in RAW_METRICS else "higher is better"
-        ax.set(title=titles[metric], xlabel=f"difference ({'nats' if metric in RAW_METRICS else 'points'}; {better})")
+        better = "higher is better" if info.higher_is_better else "lower is better"
+        ax.set(title=info.title, xlabel=f"difference ({'points' if info.unit == PERCENT else info.unit}; {better})")
         ax.grid(axis="x", alpha=0.3)
     axes[0][0].set_yticks(range(len(others)), [r.label for r in others], fontsize=8)
     axes[0][0].set_ylim(len(others) - 0.5, -0.5)
@@ -135,11 +129,10 @@ def _paired(rows: Sequence[PlotRow], reference: PlotRow, split: str, titles: Map
     return plots.save_png(fig, path)
 
 
-def write_comparisons(rows: Sequence[PlotRow], reference_key: str, titles: Mapping[str, str],
-                      folder: Path) -> list[Path]:
+def write_comparisons(rows: Sequence[PlotRow], reference_key: str, folder: Path) -> list[Path]:
     """``forest_<metric>.png`` per headline metric and ``paired_<split>.png`` per split that pairs."""
-    written = [p for m in FOREST_METRICS if (p := _forest(rows, m, titles[m], folder / f"forest_{stem(m)}.png"))]
+    written = [p for m in FOREST_METRICS if (p := _forest(rows, m, folder / f"forest_{stem(m)}.png"))]
     reference = next((r for r in rows if r.key == reference_key), None)
     if reference is not None:
-        written += [p for s in SPLITS if (p := _paired(rows, reference, s, titles, folder / f"paired_{s}.png"))]
+        written += [p for s in SPLITS if (p := _paired(rows, reference, s, folder / f"paired_{s}.png"))]
     return written

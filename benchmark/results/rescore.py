@@ -133,6 +133,7 @@ def score_command(cfg: DictConfig) -> str:
 
 def compare_command(cfg: DictConfig) -> str:
     """Paired bootstrap of two prediction files: labels loaded once, maps never read, one bootstrap pass."""
+    from benchmark.metrics import metric_info
     from benchmark.results.scoring import paired_bootstrap
 
     if not cfg.predictions or not cfg.other:
@@ -145,7 +146,9 @@ def compare_command(cfg: DictConfig) -> str:
                                seed=int(cfg.bootstrap.seed))
     lines = [f"paired bootstrap, {path_a} minus {path_b} ({len(labels)} windows):"]
     for metric, r in results.items():
-        lines.append(f"  {metric:<10} diff {r['diff']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]  p={r['p_value']:.4f}")
+        better = "higher" if metric_info(metric).higher_is_better else "lower"
+        lines.append(f"  {metric:<10} {better} is better  diff {r['diff']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]  "
+                     f"p={r['p_value']:.4f}")
     return "\n".join(lines)
 
 

@@ -1,8 +1,9 @@
 """The versioned ``result.json`` of one run (docs/spec.md §6): dataclasses, JSON round-trip, validation.
 
 Validation is strict (unknown fields are errors too) so a typo in a hand-edited or
-foreign result file is caught before it reaches a table. Metric values are fractions in
-[0, 1] except ``kl`` and ``gated_kl`` (raw nats); tables render percentages.
+foreign result file is caught before it reaches a table. Metric names and ranges come from the
+metric table (:mod:`benchmark.metrics.table`): a percent metric is a fraction in [0, 1], a
+metric in nats is >= 0; tables render percentages.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from typing import Any
 from benchmark.atomic import write_once_bytes
 from benchmark.constants import MODALITIES, SPLIT_TEST_SUBSET, SPLIT_TITLE, VIEWS
 from benchmark.errors import BenchmarkError, unknown_name
-from benchmark.metrics import MetricValue, metric_names
+from benchmark.metrics import PERCENT, MetricValue, metric_info, metric_names
 
 SCHEMA_VERSION = 1
 #: A run's result file name inside its split folder (``<run>/<split>/result.json``).
@@ -27,8 +28,6 @@ RESULT_FILE = "result.json"
 STATUSES: tuple[str, ...] = ("complete",)
 SPLITS: tuple[str, ...] = tuple(SPLIT_TEST_SUBSET)
 VIEW_SETS: tuple[str, ...] = ("root", "all")
-#: Metrics whose value is not a fraction.
-RAW_METRICS: frozenset[str] = frozenset({"kl", "gated_kl"})
 
 
 @dataclass(kw_only=True)
@@ -226,7 +225,7 @@ def _check_semantics(record: ResultRecord, source: str) -> None:
             raise BenchmarkError(f"{source}: field 'metrics.{name}': {err}")
         if metric is None:
             continue
-        upper = math.inf if name in RAW_METRICS else 1.0
+        upper = 1.0 if metric_info(name).unit == PERCENT else math.inf
         for part in ("value", "ci_low", "ci_high"):
             number = getattr(metric, part)
             if number is not None and not 0.0 <= number <= upper:

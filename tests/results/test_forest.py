@@ -9,7 +9,7 @@ from tests.results.test_replicates import _kl, _predictions, _record
 
 from benchmark.results.forest import FOREST_METRICS, PlotRow, stem, write_comparisons
 from benchmark.results.schema import validate_result
-from benchmark.results.tables import METRIC_TITLE, REFERENCE_ROW, build_tables
+from benchmark.results.tables import REFERENCE_ROW, build_tables
 
 SPLIT = "unseen_motions"
 
@@ -22,17 +22,17 @@ def test_forest_per_metric_without_replicates_no_paired_picture(tmp_path: Path) 
     rows = [_row(REFERENCE_ROW, validate_result(result_dict())),
             _row("prior-all-rgb-map", validate_result(result_dict(model="prior", value=0.3)), prior=True,
                  paper={(SPLIT, "col_acc"): 80.0})]
-    written = write_comparisons(rows, REFERENCE_ROW, METRIC_TITLE, tmp_path)
+    written = write_comparisons(rows, REFERENCE_ROW, tmp_path)
     assert [p.name for p in written] == [f"forest_{stem(m)}.png" for m in FOREST_METRICS]
     assert all(p.read_bytes().startswith(b"\x89PNG") for p in written)
-    again = write_comparisons(rows, REFERENCE_ROW, METRIC_TITLE, tmp_path / "again")
+    again = write_comparisons(rows, REFERENCE_ROW, tmp_path / "again")
     assert [p.read_bytes() for p in again] == [p.read_bytes() for p in written]  # byte-stable
 
 
 def test_a_metric_no_row_holds_gets_no_forest(tmp_path: Path) -> None:
     d = result_dict()
     del d["metrics"]["kl"]  # a model without maps stores no kl
-    written = write_comparisons([_row(REFERENCE_ROW, validate_result(d))], REFERENCE_ROW, METRIC_TITLE, tmp_path)
+    written = write_comparisons([_row(REFERENCE_ROW, validate_result(d))], REFERENCE_ROW, tmp_path)
     assert "forest_kl.png" not in {p.name for p in written} and len(written) == len(FOREST_METRICS) - 1
 
 
@@ -68,9 +68,9 @@ def test_tables_draw_paired_differences_from_stored_replicates(tmp_path: Path) -
 def test_no_paired_picture_without_the_reference_or_replicates(tmp_path: Path) -> None:
     other = validate_result(result_dict(model="time2col", views="root"))
     reference = validate_result(result_dict())
-    alone = write_comparisons([_row("time2col-root-rgb-map", other)], REFERENCE_ROW, METRIC_TITLE, tmp_path)
+    alone = write_comparisons([_row("time2col-root-rgb-map", other)], REFERENCE_ROW, tmp_path)
     assert not any(p.name.startswith("paired_") for p in alone)
-    only = write_comparisons([_row(REFERENCE_ROW, reference)], REFERENCE_ROW, METRIC_TITLE, tmp_path)
+    only = write_comparisons([_row(REFERENCE_ROW, reference)], REFERENCE_ROW, tmp_path)
     assert not any(p.name.startswith("paired_") for p in only)
     build_tables([_write(tmp_path / "a", result_dict(model="time2col", views="root"))], tmp_path / "out")
     page = html.unescape((tmp_path / "out" / "index.html").read_text())
