@@ -9,9 +9,9 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Sequence
-from importlib import resources
 from pathlib import Path
 
+from benchmark.conf import option_names
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.validation import GROUPS, check_overrides, check_settings
 
@@ -42,11 +42,6 @@ commands:
 """
 
 
-def _conf_names(group: str) -> list[str]:
-    folder = resources.files("benchmark") / "conf" / group
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
-
-
 def _require_launcher(name: str) -> None:
     """A launcher from an optional extra: name the extra instead of Hydra's missing-config error."""
     import importlib.util
@@ -70,7 +65,7 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
         if not sep or key not in GROUPS or key == "paths":
             out.append(arg)
             continue
-        names = _conf_names(key)
+        names = option_names(key)
         choices = value.split(",") if "," in value else [value]
         if key == "model":
             from benchmark.registry import list_adapters

@@ -1,16 +1,10 @@
 """`copilot-bench ls <what>`: what is registered, shipped or already on disk."""
 from __future__ import annotations
 
-from importlib import resources
-
 from omegaconf import DictConfig
 
+from benchmark.conf import option_names
 from benchmark.errors import unknown_name
-
-
-def _names(group: str) -> list[str]:
-    folder = resources.files("benchmark") / "conf" / group
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
 def _datasets(cfg: DictConfig) -> str:
@@ -19,7 +13,7 @@ def _datasets(cfg: DictConfig) -> str:
 
     root = resolve_data_root(cfg.paths.data)
     lines = [f"data root: {root}"]
-    for name in _names("data"):
+    for name in option_names("data"):
         state = "generated" if (root / name / "dataset.json").exists() else "not generated"
         lines.append(f"  {name:<14} {state}")
     lines += [f"  {name:<14} imported" for name in imported_names(root)]
@@ -30,7 +24,7 @@ def _splits(cfg: DictConfig) -> str:
     from benchmark.data.splits import load_split
 
     lines = []
-    for name in _names("data"):
+    for name in option_names("data"):
         try:
             split = load_split(name)
         except Exception as exc:  # noqa: BLE001 - listing shows what is broken instead of failing
@@ -48,8 +42,8 @@ def listing(what: str, cfg: DictConfig) -> str:
         "adapters": lambda: format_adapter_table(),
         "datasets": lambda: _datasets(cfg),
         "splits": lambda: _splits(cfg),
-        "protocols": lambda: "\n".join(_names("protocol")),
-        "experiments": lambda: "\n".join(_names("experiment")),
+        "protocols": lambda: "\n".join(option_names("protocol")),
+        "experiments": lambda: "\n".join(option_names("experiment")),
     }
     if what not in handlers:
         raise unknown_name("listing", what, handlers)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata
-from pathlib import Path
 from typing import Any
 
 from benchmark.constants import MODALITIES
@@ -22,7 +21,6 @@ SIZES: tuple[str, ...] = ("tiny", "cpu", "paper")
 #: ``init`` (a pretrained file) is read by the runner when it trains (benchmark.train.pretrained),
 #: never here: an adapter rebuilt from a finished training's model.pt must not reload it.
 CONFIG_KEYS: tuple[str, ...] = ("name", "_target_", "views", "modality", "map", "size", "options", "init")
-_CONF_DIR = Path(__file__).parent / "conf" / "model"
 
 #: Shipped adapters, imported on first use.
 _BUILTIN: dict[str, str] = {
@@ -167,12 +165,12 @@ def build_from_config(model_cfg: Mapping[str, Any], *, image_size: int) -> Any:
 
 
 def default_config(name: str) -> dict[str, Any]:
-    """The shipped ``conf/model/<name>.yaml``, or the ``build_adapter`` defaults for other adapters."""
-    path = _CONF_DIR / f"{name}.yaml"
-    if path.is_file():
-        from omegaconf import OmegaConf
+    """The shipped ``conf/model/<name>.yaml`` as composed (its base included), or the
+    ``build_adapter`` defaults for other adapters."""
+    from benchmark.conf import compose_option, option_names
 
-        return dict(OmegaConf.to_container(OmegaConf.load(path), resolve=True))  # type: ignore[arg-type]
+    if name in option_names("model"):
+        return compose_option("model", name)
     return {"name": name, "views": "all", "modality": "rgb", "map": True, "size": "cpu", "options": {}}
 
 

@@ -1,1 +1,47 @@
-"""The Hydra config tree, shipped inside the package."""
+"""The Hydra config tree, shipped inside the package, and the one way code outside a composed command
+reads it: an option composed by Hydra (so a tier or model extending a base reads as the command sees it)."""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from benchmark.errors import BenchmarkError
+
+
+def conf_dir() -> Path:
+    return Path(str(resources.files("benchmark.conf")))
+
+
+def option_names(group: str) -> list[str]:
+    """The options of a config group: its YAML files (shared bases live in a subfolder and are not options)."""
+    folder = conf_dir() / group
+    if not folder.is_dir():
+        return []
+    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def compose_option(group: str, name: str) -> dict[str, Any]:
+    """``<group>/<name>.yaml`` as Hydra composes it into ``cfg.<group>`` (its defaults list applied),
+    values unresolved.
+
+    Inside a running command Hydra already reads this tree, so its instance composes; elsewhere
+    (scripts, tests, ``ls``) a temporary one does. A ``???`` a base leaves for the option to set
+    and that it does not set is an error naming the key.
+    """
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import MissingMandatoryValue, OmegaConf
+
+    if GlobalHydra.instance().is_initialized():
+        cfg = compose(config_name=f"{group}/{name}")
+    else:
+        with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+            cfg = compose(config_name=f"{group}/{name}")
+    try:
+        tree = OmegaConf.to_container(cfg, resolve=False, throw_on_missing=True)
+    except MissingMandatoryValue as exc:
+        raise BenchmarkError(f"benchmark/conf/{group}/{name}.yaml does not set {exc.full_key} "
+                             "(its base leaves it ???); set it in that file") from None
+    assert isinstance(tree, dict)
+    return dict(tree.get(group) or {})

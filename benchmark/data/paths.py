@@ -2,12 +2,10 @@
 from __future__ import annotations
 
 import os
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from benchmark.conf import compose_option, option_names
 from benchmark.errors import BenchmarkError, unknown_name
 
 DATA_ENV = "COPILOT_BENCH_DATA"
@@ -21,15 +19,8 @@ def resolve_data_root(override: str | None) -> Path:
     return Path(env).expanduser() if env else Path("data")
 
 
-def _tier_dir() -> Any:
-    return resources.files("benchmark") / "conf" / "data"
-
-
 def tier_names() -> list[str]:
-    folder = _tier_dir()
-    if not folder.is_dir():
-        return []
-    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+    return option_names("data")
 
 
 def imported_names(root: Path) -> list[str]:
@@ -41,12 +32,12 @@ def imported_names(root: Path) -> list[str]:
 
 
 def load_tier_config(name: str) -> dict[str, Any]:
-    """Read ``benchmark/conf/data/<name>.yaml``; an unknown tier lists the valid ones."""
+    """``benchmark/conf/data/<name>.yaml`` as a command composes it (its base included); an unknown
+    tier lists the valid ones."""
     names = tier_names()
     if name not in names:
         raise unknown_name("dataset", name, names)
-    text = (_tier_dir() / f"{name}.yaml").read_text()
-    cfg = yaml.safe_load(text)
-    if not isinstance(cfg, dict) or "generator" not in cfg:
+    cfg = compose_option("data", name)
+    if "generator" not in cfg:
         raise BenchmarkError(f"benchmark/conf/data/{name}.yaml has no 'generator' section")
     return cfg

@@ -21,8 +21,27 @@ def test_unknown_tier() -> None:
         load_tier_config("synth_nope")
 
 
+def _conf_tree(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, files: dict[str, str]) -> None:
+    """A config tree of ``files`` (path -> text) in place of the shipped one."""
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    monkeypatch.setattr("benchmark.conf.conf_dir", lambda: tmp_path)
+
+
 def test_tier_without_generator_section(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    (tmp_path / "synth_odd.yaml").write_text("name: synth_odd\n")
-    monkeypatch.setattr("benchmark.data.paths._tier_dir", lambda: tmp_path)
+    _conf_tree(tmp_path, monkeypatch, {"data/synth_odd.yaml": "name: synth_odd\n"})
     with pytest.raises(BenchmarkError, match="synth_odd.yaml has no 'generator' section"):
+        load_tier_config("synth_odd")
+
+
+def test_tier_extends_its_base_and_must_set_what_the_base_leaves_open(tmp_path: Path,
+                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    base = "name: ???\ngenerator:\n  seed: ???\n  image_size: 64\n"
+    tier = "defaults:\n  - base/synth@_here_\n  - _self_\nname: synth_odd\ngenerator:\n  seed: 5\n"
+    _conf_tree(tmp_path, monkeypatch, {"data/base/synth.yaml": base, "data/synth_odd.yaml": tier})
+    assert load_tier_config("synth_odd") == {"name": "synth_odd", "generator": {"seed": 5, "image_size": 64}}
+    (tmp_path / "data/synth_odd.yaml").write_text(tier.replace("  seed: 5\n", "  image_size: 32\n"))
+    with pytest.raises(BenchmarkError, match=r"benchmark/conf/data/synth_odd.yaml does not set data.generator.seed "
+                                             r"\(its base leaves it \?\?\?\); set it in that file"):
         load_tier_config("synth_odd")

@@ -1,14 +1,11 @@
-from pathlib import Path
-
 import dataclasses
 
 import pytest
-import yaml
 
+from benchmark.data.paths import load_tier_config
 from benchmark.errors import BenchmarkError
 from benchmark.sim.config import SIM_VERSION, SynthConfig
 
-CONF = Path(__file__).parents[2] / "benchmark" / "conf" / "data"
 BASE = {"name": "t", "seed": 1, "num_scenes": 2, "sequences_per_scene": 3}
 
 
@@ -42,7 +39,7 @@ def test_sim_version_of_other_code_is_refused():
 @pytest.mark.parametrize("tier", ["tiny", "small", "full"])
 def test_tier_yaml_keys_are_exactly_the_fields(tier):
     """Every field but sim_version, which belongs to the code and is stored with each dataset."""
-    doc = yaml.safe_load((CONF / f"synth_{tier}.yaml").read_text())
+    doc = load_tier_config(f"synth_{tier}")
     assert doc["kind"] == "synth" and doc["name"] == f"synth_{tier}"
     assert set(doc["generator"]) == {f.name for f in dataclasses.fields(SynthConfig)} - {"sim_version"}
     assert SynthConfig.from_dict(doc["generator"]).image_size == 64

@@ -1,7 +1,4 @@
+defaults:
+  - base/adapter@_here_
+  - _self_
 name: copilot_4d_stv_full
-views: all
-modality: rgb
-map: true
-size: null  # the protocol's size (train/eval fill it in); cpu when built directly
-options: {}
-init: null  # a pretrained checkpoint to start from (docs/adapters.md, "Pretrained weights")

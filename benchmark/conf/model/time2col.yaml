@@ -1,7 +1,5 @@
+defaults:
+  - base/adapter@_here_
+  - _self_
 name: time2col
-views: root
-modality: rgb
-map: true
-size: null  # the protocol's size (train/eval fill it in); cpu when built directly
-options: {}
-init: null  # a pretrained checkpoint to start from (docs/adapters.md, "Pretrained weights")
+views: root  # Time2Col reads the root view only
