@@ -1,4 +1,9 @@
-"""Versioned split files (``splits/<tier>.v1.json``): sequence ids per subset, tied to one dataset.
+"""Versioned split files: sequence ids per subset, tied to one dataset.
+
+A shipped tier's split is ``splits/<tier>.sim<N>.v1.json``: ``sim<N>`` is the simulator version
+(``benchmark.sim.config.SIM_VERSION``) whose data it fits, ``v1`` the split file format. A file
+under the name used before the simulator version was part of it (``<tier>.v1.json``) is still
+read. An imported dataset keeps its split beside its data as ``<name>.v1.json``.
 
 A split records the labels hash of the dataset it was made from, so applying it to any other
 dataset (a changed generator, another tier) fails loudly instead of silently mixing subsets.
@@ -24,6 +29,7 @@ from benchmark.atomic import atomic_write_bytes
 from benchmark.data.format import Dataset, open_dataset
 from benchmark.data.paths import resolve_data_root, tier_names
 from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.sim.config import SIM_VERSION
 
 SPLIT_VERSION = 1
 DEFAULT_SEED = 0
@@ -48,8 +54,15 @@ class Split:
         return self.subsets[name]
 
 
-def split_file_name(tier: str) -> str:
-    return f"{tier}.v{SPLIT_VERSION}.json"
+def split_file_name(name: str) -> str:
+    """An imported dataset's own split file (beside its data) and the name shipped tiers had before
+    their simulator version was part of it."""
+    return f"{name}.v{SPLIT_VERSION}.json"
+
+
+def tier_split_file_name(tier: str) -> str:
+    """A shipped tier's split file: the simulator version of the data it fits, then the file format."""
+    return f"{tier}.sim{SIM_VERSION}.v{SPLIT_VERSION}.json"
 
 
 def _splits_dir() -> Path:
@@ -83,14 +96,23 @@ def read_split(path: Path) -> Split:
     return split
 
 
+def _shipped(tier: str) -> Path | None:
+    """The shipped split file of ``tier``: by its current name, else by its name before it carried
+    the simulator version; None when there is neither."""
+    folder = _splits_dir()
+    return next((p for p in (folder / tier_split_file_name(tier), folder / split_file_name(tier)) if p.exists()), None)
+
+
 def load_split(tier: str) -> Split:
     """The committed split of ``tier``; an unknown tier lists the tiers that have one."""
-    folder = _splits_dir()
-    suffix = f".v{SPLIT_VERSION}.json"
-    valid = sorted(p.name[: -len(suffix)] for p in folder.glob(f"*{suffix}"))
-    if tier not in valid:
+    path = _shipped(tier)
+    if path is None:
+        current, older = f".sim{SIM_VERSION}.v{SPLIT_VERSION}.json", f".v{SPLIT_VERSION}.json"
+        names = [p.name for p in _splits_dir().iterdir()]
+        valid = {n[: -len(current)] for n in names if n.endswith(current)}
+        valid |= {n[: -len(older)] for n in names if n.endswith(older) and ".sim" not in n}
         raise unknown_name("split tier", tier, valid)
-    return read_split(folder / split_file_name(tier))
+    return read_split(path)
 
 
 def split_for_dataset(dataset: Dataset) -> Split:
@@ -105,8 +127,8 @@ def find_split(name: str, folder: Path) -> Split:
     An imported (native) dataset carries its split in its own folder (``import-official`` writes it),
     because the shipped ``splits/`` folder is read-only package data.
     """
-    shipped = _splits_dir() / split_file_name(name)
-    if shipped.exists():
+    shipped = _shipped(name)
+    if shipped is not None:
         return read_split(shipped)
     own = folder / split_file_name(name)
     if not own.exists():
@@ -192,14 +214,16 @@ def make_split(dataset: Dataset, seed: int = DEFAULT_SEED) -> dict[str, Any]:
 
 
 def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | None = None) -> Path:
-    """Make the split of ``dataset`` and write it as ``<folder>/<tier>.v1.json``.
+    """Make the split of ``dataset`` and write it as ``<folder>/<tier>.sim<N>.v1.json`` for a shipped
+    tier, ``<folder>/<name>.v1.json`` for an imported dataset.
 
     Default folder: the shipped ``splits/`` for a synth tier, the dataset's own folder otherwise
     (where ``split_for_dataset`` looks).
     """
+    tier = dataset.name in tier_names()
     if folder is None:
-        folder = _splits_dir() if dataset.name in tier_names() else Path(dataset.path)
-    path = folder / split_file_name(dataset.name)
+        folder = _splits_dir() if tier else Path(dataset.path)
+    path = folder / (tier_split_file_name if tier else split_file_name)(dataset.name)
     atomic_write_bytes(path, (json.dumps(make_split(dataset, seed), indent=1) + "\n").encode())
     return path
 
@@ -207,7 +231,8 @@ def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | No
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmark.data.splits")
     sub = parser.add_subparsers(dest="cmd", required=True)
-    mk = sub.add_parser("make", help="write splits/<tier>.v1.json (an imported dataset: into its folder)")
+    mk = sub.add_parser("make", help="write splits/<tier>.sim<N>.v1.json (an imported dataset: <name>.v1.json "
+                                     "in its folder)")
     mk.add_argument("tier")
     mk.add_argument("--data-root", default=None)
     mk.add_argument("--seed", type=int, default=DEFAULT_SEED)

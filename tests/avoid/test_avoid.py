@@ -350,7 +350,7 @@ def test_avoid_command_writes_result_figures_and_table(tiny, tiny_data_root, mat
     out = tmp_path / "out"
     path = avoid_command(_cfg(tiny_data_root, _checkpoint(tmp_path / "run"), out, max_sequences=1, figures=1))
     r = json.loads(path.read_text())
-    assert r["split"] == {"name": "unseen_scenes", "subset": "test_unseen_scenes", "file": "synth_tiny.v1.json",
+    assert r["split"] == {"name": "unseen_scenes", "subset": "test_unseen_scenes", "file": "synth_tiny.sim2.v1.json",
                           "sha256": matching_split.sha256}
     assert r["model"]["name"] == "copilot_3d_st" and r["settings"] == {"delta_deg": 5.0, "threshold": 0.5}
     assert r["counts"]["sequences"] == 1 and set(r["policies"]) == {"none", "oracle", "model"}

@@ -10,9 +10,12 @@ import pytest
 from benchmark.constants import SUBSETS
 from benchmark.data.format import Dataset, open_dataset
 from benchmark.data.generate import generate_dataset
-from benchmark.data.splits import (Split, check_split_matches, load_split, make_split, read_split,
+from benchmark.data import splits
+from benchmark.data.splits import (Split, check_split_matches, find_split, load_split, make_split, read_split,
                                    split_for_dataset, write_split)
 from benchmark.errors import BenchmarkError
+from benchmark.results.schema import load_result
+from benchmark.sim.config import SIM_VERSION
 
 from .fake_sim import FakeConfig, fake_simulate
 
@@ -95,6 +98,36 @@ def test_committed_synth_tiny_split() -> None:
     split = load_split("synth_tiny")
     assert split.tier == "synth_tiny" and split.version == 1 and len(split.labels_sha256) == 64
     assert all(split.subsets[name] for name in SUBSETS)
+    assert split.path.name == f"synth_tiny.sim{SIM_VERSION}.v1.json"  # the simulator version its data has
+
+
+def test_committed_results_record_the_hash_of_the_shipped_split() -> None:
+    """The hash is of the file's bytes, not its name: renaming the split kept every recorded hash."""
+    results = sorted((Path(__file__).resolve().parents[2] / "leaderboards").rglob("results/*.json"))
+    assert results
+    for path in results:
+        record = load_result(path)
+        assert load_split(record.data.name).sha256 == record.split.sha256, path
+
+
+def test_a_shipped_tier_split_is_named_by_simulator_version(fake_dataset: Dataset, tmp_path: Path) -> None:
+    tier = dataclasses.replace(fake_dataset, meta={**fake_dataset.meta, "name": "synth_tiny"})
+    assert write_split(tier, folder=tmp_path).name == f"synth_tiny.sim{SIM_VERSION}.v1.json"
+
+
+def test_a_split_under_its_older_name_is_still_read(fake_split: Split, tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """``<tier>.v1.json``, the name before the simulator version was part of it; the current name wins."""
+    older = tmp_path / "synth_old.v1.json"
+    older.write_bytes(fake_split.path.read_bytes())
+    monkeypatch.setattr(splits, "_splits_dir", lambda: tmp_path)
+    assert load_split("synth_old").path == older
+    assert find_split("synth_old", tmp_path / "elsewhere").path == older
+    current = tmp_path / f"synth_old.sim{SIM_VERSION}.v1.json"
+    current.write_bytes(fake_split.path.read_bytes())
+    assert load_split("synth_old").path == current
+    with pytest.raises(BenchmarkError, match=r"unknown split tier 'synth_ol'\. Did you mean 'synth_old'\? Valid: synth_old$"):
+        load_split("synth_ol")
 
 
 def test_one_scene_cannot_be_split(tmp_path: Path) -> None:
