@@ -43,6 +43,7 @@ from benchmark.train.module import parameter_groups  # noqa: E402
 #: 5 % warm-up then cosine, col term x 5.
 STEPS, BATCH, LR, WD, WARMUP = 600, 8, 1e-3, 0.05, 0.05
 WEIGHTS = LossWeights(col=5.0, joint=1.0, map=1.0)
+ARMS = ("scratch", "depth_pretrained")
 
 
 def schedule(step: int, total: int) -> float:
@@ -117,6 +118,8 @@ def main() -> None:
     parser.add_argument("--data", default="data/synth_small")
     parser.add_argument("--pretrain-steps", type=int, default=600)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS),
+                        help="which arms to train (the control is the costly half for a large model)")
     parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu/recipe"),
                         help="folder of the JSON report (distill_probe__<model>-<views>__<steps>.json)")
     args = parser.parse_args()
@@ -127,8 +130,8 @@ def main() -> None:
     sets = {name: WindowDataset(dataset, split, subset, views=args.views, modality=modality)
             for name, subset, modality in (("train", "train", "rgb"), ("train_depth", "train", "depth"),
                                            ("val", "val", "rgb"))}
-    report = {"model": args.model, "views": args.views, "pretrain_steps": args.pretrain_steps, "seed": args.seed}
-    for arm in ("scratch", "depth_pretrained"):
+    report = {"model": args.model, "arms": args.arms, "views": args.views, "pretrain_steps": args.pretrain_steps, "seed": args.seed}
+    for arm in args.arms:
         torch.manual_seed(args.seed)
         adapter = build_adapter(args.model, views=args.views, modality="rgb", map=True, image_size=64, size="cpu")
         started = time.perf_counter()
