@@ -195,19 +195,19 @@ def _cmd_ls(cfg) -> None:
 
 
 def _cmd_validate(cfg) -> None:
-    from benchmark.results.rescore import validate_command
+    from benchmark.validation import validate_command
 
     print(validate_command(cfg))
 
 
 def _cmd_score(cfg) -> None:
-    from benchmark.results.rescore import score_command
+    from benchmark.eval.rescore import score_command
 
     print(score_command(cfg))
 
 
 def _cmd_compare(cfg) -> None:
-    from benchmark.results.rescore import compare_command
+    from benchmark.eval.rescore import compare_command
 
     print(compare_command(cfg))
 
@@ -256,7 +256,7 @@ COMMANDS: dict[str, Callable] = {
     "score": _cmd_score, "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
     "avoid": _lazy("benchmark.avoid.command", "avoid_command"),
     "predict": _lazy("benchmark.video.predict", "predict_command"),
-    "figures": _lazy("benchmark.results.figures", "figures_command"),
+    "figures": _lazy("benchmark.eval.figures", "figures_command"),
     "curves": _lazy("benchmark.train.curves", "curves_command"),
 }
 

@@ -1,5 +1,5 @@
 """Drawing helpers in one place: heatmap overlays and depth display, shared by `predict` (overlay
-videos), `results.figures` (paper panels) and anything else that draws model outputs."""
+videos), `eval.figures` (paper panels) and anything else that draws model outputs."""
 from __future__ import annotations
 
 import cv2

@@ -9,6 +9,9 @@ Two stages, both ending in a one-line error that names the bad key or value and 
 - :func:`check_settings`, on the composed config, before the command runs: types and ranges
   (``seed=abc``, ``trainer.devices=0``, ``protocol.batch_size=0`` …), which would otherwise
   pass ``validate`` and fail deep inside a run, or not fail at all.
+
+:func:`validate_command` is the ``validate`` command itself: a predictions file against its split
+(``benchmark.eval.rescore``), or that the config builds its adapter, optimiser and run folder.
 """
 from __future__ import annotations
 
@@ -280,3 +283,36 @@ def check_settings(cfg: DictConfig, command: str) -> None:
 
 
 _ABSENT = object()
+
+
+# ----------------------------------------------------------------------------- the validate command
+
+def validate_command(cfg: DictConfig) -> str:
+    """Check a predictions file against its split, or (without one) that the config can run."""
+    if cfg.predictions:
+        from benchmark.eval.rescore import check_predictions_file
+
+        return check_predictions_file(cfg)
+    import json
+
+    from benchmark.data.paths import load_tier_config
+    from benchmark.data.splits import load_split
+    from benchmark.eval.context import build_adapter_for
+    from benchmark.profiling import parameter_count
+    from benchmark.train.module import check_optim_names
+    from benchmark.train.runner import run_paths
+
+    if cfg.data.get("kind") == "synth":
+        load_tier_config(cfg.data.name)
+        split = load_split(cfg.data.name)
+        split_info = f"split file {split.path.name} (sha256 {split.sha256[:12]})"
+    else:
+        split_info = "native dataset"
+    adapter = build_adapter_for(cfg)
+    check_optim_names(cfg.protocol.optimizer, cfg.protocol.scheduler)
+    params = parameter_count(adapter)
+    paths = run_paths(cfg)
+    return (f"ok: model {cfg.model.get('name')} ({params:,} parameters, views {list(adapter.views)}, "
+            f"{adapter.modality}, map={adapter.predicts_map}); data {cfg.data.name}, {split_info}; "
+            f"protocol {cfg.protocol.name}; run folder {paths.eval_dir}\n"
+            + json.dumps(OmegaConf.to_container(cfg.protocol, resolve=True)))

@@ -3,7 +3,7 @@ evaluation at least 3x training's windows per second).
 
 For one adapter (random weights at the protocol's size; speed does not depend on the weights):
 training windows/s (loader + forward + backward + AdamW step, the protocol's batch size), and
-``runner.predict`` windows/s on the same number of test windows at the evaluation batch size
+``eval.evaluate.predict`` windows/s on the same number of test windows at the evaluation batch size
 (loader, forward, map softmax, KL terms and the float16 maps file), plus where predict's time
 goes. Repeats alternate the two and the median is reported.
 
@@ -36,7 +36,8 @@ def main() -> None:
     from hydra import compose, initialize_config_module
 
     from benchmark.train.losses import collision_loss
-    from benchmark.train.runner import _windows, build_adapter_for, predict, prepare_data
+    from benchmark.eval.context import build_adapter_for, prepare_data, window_dataset
+    from benchmark.eval.evaluate import predict
 
     overrides = [f"model={args.model}", f"data={args.data}", *([f"model.views={args.views}"] if args.views else [])]
     with initialize_config_module("benchmark.conf", version_base="1.3"):
@@ -44,8 +45,8 @@ def main() -> None:
     context = prepare_data(cfg)
     torch.manual_seed(0)
     adapter = build_adapter_for(cfg)
-    train = Subset(_windows(context, "train", adapter, cfg), range(args.windows))
-    test = Subset(_windows(context, "test_unseen_scenes", adapter, cfg), range(args.windows))
+    train = Subset(window_dataset(context, "train", adapter, cfg), range(args.windows))
+    test = Subset(window_dataset(context, "test_unseen_scenes", adapter, cfg), range(args.windows))
     optimizer = torch.optim.AdamW(adapter.parameters(), lr=1e-4)
     batch, eval_batch = int(cfg.protocol.batch_size), int(cfg.protocol.eval_batch_size)
 

@@ -80,7 +80,8 @@ def overrides_for(variant: str, model: str, views: str | None) -> list[str]:
 def train_variant(variant: str, *, model: str, views: str | None, runs: Path, out: Path) -> dict:
     from hydra import compose, initialize_config_module
 
-    from benchmark.train.runner import prepare_data, run_paths, train_or_reuse
+    from benchmark.eval.context import prepare_data
+    from benchmark.train.runner import run_paths, train_or_reuse
 
     tag = f"{model}-{views or 'default'}__{variant}"
     with initialize_config_module("benchmark.conf", version_base="1.3"):

@@ -81,7 +81,7 @@ def test_call_adapter_checks_every_call_against_its_input():
 def test_evaluation_refuses_a_nan_in_a_later_batch():
     from torch.utils.data import DataLoader
 
-    from benchmark.train.runner import predict
+    from benchmark.eval.evaluate import predict
 
     items = [{"frames": torch.zeros(1, 5, 3, 8, 8), "sample_id": f"s{i}", "map": torch.zeros(1, 5, 8, 8),
               "map_valid": torch.zeros(1, 5, dtype=torch.bool)} for i in range(4)]

@@ -24,9 +24,9 @@ from benchmark.avoid.report import FIGURE_DIR, RESULT_FILE, plot_examples, rate_
 from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.atomic import refuse_overwrite, write_once_json
-from benchmark.train.checkpoint import load_model, resolve_checkpoint
-from benchmark.train.runner import (adapter_name, data_provenance, model_provenance, prepare_data, split_name,
-                                    split_provenance)
+from benchmark.eval.checkpoint import load_model, resolve_checkpoint
+from benchmark.eval.context import adapter_name, prepare_data, split_name
+from benchmark.eval.evaluate import data_provenance, model_provenance, split_provenance
 
 
 @dataclass(frozen=True, kw_only=True)

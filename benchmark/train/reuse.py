@@ -16,6 +16,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark.errors import BenchmarkError
+from benchmark.eval.evaluate import run_settings
 
 #: Shown per differing key; a differing protocol section lists its own keys instead.
 MAX_SHOWN = 120
@@ -41,17 +42,6 @@ def differences(recorded: Any, now: Any, prefix: str = "") -> list[str]:
 def _refuse(what: str, folder: Path, diffs: list[str]) -> BenchmarkError:
     return BenchmarkError(f"{what} {folder} was made with other settings: {'; '.join(diffs)}; "
                           "delete it or use another paths.runs")
-
-
-def run_settings(cfg: DictConfig) -> dict[str, Any]:
-    """The resolved settings a result depends on besides its folder's name: the whole protocol, the
-    model config (protocol size filled in), the seed and the bootstrap."""
-    from benchmark.train.runner import model_config
-
-    protocol = OmegaConf.to_container(cfg.protocol, resolve=True)
-    bootstrap = cfg.get("bootstrap")  # absent from a config.yaml older than the bootstrap settings
-    return {"protocol": protocol, "model": model_config(cfg), "seed": cfg.get("seed"),
-            "bootstrap": None if bootstrap is None else OmegaConf.to_container(bootstrap, resolve=True)}
 
 
 def _stored_config(folder: Path) -> DictConfig | None:

@@ -1,5 +1,6 @@
 """`copilot-bench run`: train (or reuse a finished training), evaluate on the split's test set,
-and write a run folder with provenance.
+and write a run folder with provenance. Evaluation itself is ``benchmark.eval``; this module is
+the orchestration above both.
 
 Layout (one training serves both splits, because their train and val subsets are the same
 file; only the test subset differs)::
@@ -14,80 +15,26 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tqdm.auto import tqdm
 
-from benchmark.constants import NUM_JOINTS, SPLIT_TEST_SUBSET
-from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json
+from benchmark.errors import BenchmarkError
+from benchmark.eval.context import (DataContext, adapter_name, build_adapter_for, model_config, prepare_data,
+                                    split_name, window_dataset, window_loader)
+from benchmark.eval.evaluate import RunPaths, evaluate_to_folder
 from benchmark.results.runs import model_key
-from benchmark.results.schema import RESULT_FILE
 
 TRAIN_RECORD = "train.json"
-
-
-@dataclass(frozen=True)
-class RunPaths:
-    train_dir: Path
-    eval_dir: Path
-
-    @property
-    def result(self) -> Path:
-        return self.eval_dir / RESULT_FILE
 
 
 def is_rank_zero() -> bool:
     """True outside distributed launches and on global rank 0 inside them."""
     return int(os.environ.get("RANK", os.environ.get("LOCAL_RANK", "0"))) == 0
-
-
-def model_config(cfg: DictConfig) -> dict[str, Any]:
-    """The model section with the protocol's size filled in (protocols fix model size)."""
-    model = OmegaConf.to_container(cfg.model, resolve=True)
-    assert isinstance(model, dict)
-    model["size"] = model.get("size") or cfg.protocol.size
-    model.setdefault("options", {})
-    return model
-
-
-def adapter_name(model: Mapping[str, Any]) -> str:
-    """The adapter a model config builds: its registered ``name`` or its ``_target_``."""
-    return str(model.get("name") or model.get("_target_"))
-
-
-def model_provenance(model: Mapping[str, Any]) -> dict[str, Any]:
-    """The model fields ``result.json`` and ``avoidance.json`` record.
-
-    A key a hand-written checkpoint config lacks reads as None, except ``map``: the registry's default, true."""
-    return {"name": adapter_name(model), "views": model.get("views"), "modality": model.get("modality"),
-            "map": bool(model.get("map", True)), "size": model.get("size")}
-
-
-def data_provenance(dataset: Any) -> dict[str, Any]:
-    """Which dataset (format version and hashes) a result was computed on: the hashes the open checked."""
-    return {"name": dataset.name, "version": dataset.meta["format_version"], "dataset_hash": dataset.dataset_sha256,
-            "labels_hash": dataset.labels_sha256, "frames_hash": dataset.frames_sha256}
-
-
-def split_provenance(name: str, subset: str, split: Any) -> dict[str, Any]:
-    """Which split file (and its test subset) a result was computed on."""
-    return {"name": name, "subset": subset, "file": split.path.name, "sha256": split.sha256}
-
-
-def split_name(cfg: DictConfig) -> str:
-    """``cfg.split.name``, checked against the splits that have a test subset."""
-    name = cfg.split.name
-    if name not in SPLIT_TEST_SUBSET:
-        raise unknown_name("split", name, SPLIT_TEST_SUBSET)
-    return name
 
 
 def run_paths(cfg: DictConfig) -> RunPaths:
@@ -131,54 +78,6 @@ def _run(cfg: DictConfig, paths: RunPaths) -> Path:
     return paths.eval_dir
 
 
-@dataclass
-class DataContext:
-    dataset: Any
-    split: Any
-
-
-def prepare_data(cfg: DictConfig) -> DataContext:
-    from benchmark.data.format import open_dataset
-    from benchmark.data.generate import ensure_dataset
-    from benchmark.data.paths import resolve_data_root
-    from benchmark.data.splits import check_split_matches, split_for_dataset
-
-    root = resolve_data_root(cfg.paths.data)
-    if cfg.data.get("kind") == "native":       # imported: never generated, carries its own split
-        folder = root / str(cfg.data.name)
-    else:
-        folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers),
-                                generator=OmegaConf.to_container(cfg.data.generator, resolve=True)
-                                if cfg.data.get("generator") is not None else None)
-    dataset = open_dataset(folder)
-    split = split_for_dataset(dataset)
-    check_split_matches(split, dataset)
-    return DataContext(dataset=dataset, split=split)
-
-
-def build_adapter_for(cfg: DictConfig) -> torch.nn.Module:
-    from benchmark.registry import build_from_config
-
-    return build_from_config(model_config(cfg), image_size=int(cfg.protocol.image_size))
-
-
-def _windows(context: DataContext, subset: str, adapter: torch.nn.Module, cfg: DictConfig) -> Any:
-    """The subset's WindowDataset as ``adapter`` reads it (its views and modality)."""
-    from benchmark.data.loader import WindowDataset
-
-    return WindowDataset(context.dataset, context.split, subset, views=list(adapter.views),
-                         modality=adapter.modality, heatmap_sigma=float(cfg.protocol.heatmap_sigma))
-
-
-def _loader(context: DataContext, subset: str, adapter: torch.nn.Module, cfg: DictConfig, *,
-            batch_size: int, shuffle: bool) -> torch.utils.data.DataLoader:
-    data = _windows(context, subset, adapter, cfg)
-    generator = torch.Generator().manual_seed(int(cfg.seed))
-    workers = int(cfg.protocol.num_workers)
-    return torch.utils.data.DataLoader(data, batch_size=batch_size, shuffle=shuffle, num_workers=workers,
-                                       generator=generator, persistent_workers=workers > 0)
-
-
 def _identity(cfg: DictConfig, context: DataContext) -> dict[str, Any]:
     """What a training depends on; a reused or resumed training must match all of it (a protocol
     edited under the same name, or a regenerated dataset, must not silently reuse old weights).
@@ -196,7 +95,7 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
     """Reuse a finished training made with these settings, resume an interrupted one (``resume=true``)
     or train. Only a Lightning checkpoint makes a training interrupted: a folder a failed set-up left
     (``config.yaml``, empty logs) is started over."""
-    from benchmark.train.checkpoint import CHECKPOINT_NAME, load_model
+    from benchmark.eval.checkpoint import CHECKPOINT_NAME, load_model
     from benchmark.train.resume import read_resume_state
     from benchmark.train.reuse import check_training_reusable
 
@@ -257,7 +156,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         logging.getLogger(name).setLevel(logging.WARNING)
     warnings.filterwarnings("ignore", message=r".*(LeafSpec|log_every_n_steps|does not have many workers).*")
 
-    from benchmark.train.checkpoint import CHECKPOINT_NAME, save_model
+    from benchmark.eval.checkpoint import CHECKPOINT_NAME, save_model
     from benchmark.train.module import CollisionModule
     from benchmark.train.pretrained import init_for, load_init
     from benchmark.train.resume import ResumeState, resumed_epochs
@@ -274,7 +173,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": int(cfg.seed),
                               "protocol": cfg.protocol.name, "init": init_record}
     if not getattr(adapter, "trainable", True):
-        targets = _windows(context, "train", adapter, cfg).targets()
+        targets = window_dataset(context, "train", adapter, cfg).targets()
         adapter.fit_labels(torch.from_numpy(targets["col"]), torch.from_numpy(targets["joint"]))
         record.update(best_epoch=None, best_val_loss=None, epochs=0)
     else:
@@ -283,8 +182,8 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
                                  optimizer=proto.optimizer, scheduler=proto.scheduler,
                                  image_size=int(proto.image_size), loss_weights=proto.get("loss_weights"))
         monitor = dict(proto.get("monitor") or {"metric": "val/loss", "mode": "min"})
-        train_loader = _loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
-        val_loader = _loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
+        train_loader = window_loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
+        val_loader = window_loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
         checkpoint = ModelCheckpoint(dirpath=paths.train_dir / "checkpoints", filename="best",
                                      monitor=monitor["metric"], mode=monitor["mode"])
         # Lightning's save_last writes last.ckpt only when the monitored metric improved, so after a
@@ -327,16 +226,6 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     return adapter, record
 
 
-def artifact_hashes(eval_dir: Path) -> dict[str, dict[str, str]]:
-    """The predictions and weights behind a result, by path relative to it and sha256."""
-    from benchmark.atomic import sha256_file
-    from benchmark.results.scoring import PREDICTIONS_FILE
-    from benchmark.train.checkpoint import CHECKPOINT_NAME
-
-    files = {"predictions": PREDICTIONS_FILE, "model": f"../{CHECKPOINT_NAME}"}
-    return {k: {"file": f, "sha256": sha256_file(eval_dir / f)} for k, f in files.items() if (eval_dir / f).is_file()}
-
-
 def _epoch_value(epochs: pd.DataFrame, epoch: int, column: str) -> float | None:
     """One epoch's logged value (None when that epoch or column was not logged)."""
     if column not in epochs or epoch not in epochs.index or pd.isna(epochs.at[epoch, column]):
@@ -344,97 +233,3 @@ def _epoch_value(epochs: pd.DataFrame, epoch: int, column: str) -> float | None:
     return float(epochs.at[epoch, column])
 
 
-@torch.no_grad()
-def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, maps_path: Path | None,
-            desc: str = "evaluate") -> tuple[pd.DataFrame, Any]:
-    """Run the adapter over a loader; returns predictions and the per-window KL terms.
-
-    Maps are streamed into a float16 ``.npy`` memmap (written under a temporary name and
-    renamed by the caller's atomic step) so evaluation never holds all maps in memory.
-    """
-    from benchmark.contract import call_adapter
-    from benchmark.metrics import KLTerms, kl_terms
-    from benchmark.contract import map_probs
-
-    adapter.eval()
-    data = loader.dataset
-    n = len(data)
-    ids: list[str] = []
-    col_prob = np.empty(n, dtype=np.float64)
-    joint_prob = np.empty((n, NUM_JOINTS), dtype=np.float64)
-    kl_sum = np.zeros(n, dtype=np.float64)
-    kl_count = np.zeros(n, dtype=np.int64)
-    kl_uniform = np.zeros(n, dtype=np.float64)
-    maps = None
-    offset = 0
-    for batch in tqdm(loader, desc=desc, unit="batch", leave=False):
-        out = call_adapter(adapter, batch["frames"])
-        b = batch["frames"].shape[0]
-        ids.extend(batch["sample_id"])
-        col_prob[offset:offset + b] = torch.sigmoid(out.col_logit.float()).numpy()
-        joint_prob[offset:offset + b] = torch.sigmoid(out.joint_logits.float()).numpy()
-        if out.map_logits is not None:
-            prob = map_probs(out.map_logits).numpy()
-            terms = kl_terms(batch["map"].numpy(), prob, batch["map_valid"].numpy())
-            kl_sum[offset:offset + b] = terms.sum
-            kl_count[offset:offset + b] = terms.count
-            kl_uniform[offset:offset + b] = terms.uniform
-            if maps_path is not None:
-                if maps is None:
-                    maps = np.lib.format.open_memmap(maps_path, mode="w+", dtype=np.float16, shape=(n, *prob.shape[1:]))
-                maps[offset:offset + b] = prob.astype(np.float16)
-        offset += b
-    if maps is not None:
-        maps.flush()
-        del maps
-    predictions = pd.DataFrame({"sample_id": ids, "col_prob": col_prob, "joint_prob": list(joint_prob)})
-    kl = KLTerms(sum=kl_sum, count=kl_count, uniform=kl_uniform) if kl_count.any() else None
-    return predictions, kl
-
-
-def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module,
-                       train_record: Mapping[str, Any], *, eval_started: float) -> Path:
-    from benchmark.results.provenance import provenance
-    from benchmark.results.schema import SCHEMA_VERSION, validate_result, write_result
-    from benchmark.results.scoring import score, write_predictions
-    from benchmark.train.reuse import run_settings
-
-    subset = SPLIT_TEST_SUBSET[split_name(cfg)]
-    eval_dir = paths.eval_dir
-    eval_dir.mkdir(parents=True, exist_ok=True)
-    loader = _loader(context, subset, adapter, cfg, batch_size=int(cfg.protocol.eval_batch_size), shuffle=False)
-    tmp_maps = eval_dir / ".maps.npy.tmp"
-    predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
-                              desc=f"evaluate {subset}")
-    labels = loader.dataset.labels_frame()
-    scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
-    write_predictions(eval_dir, predictions)
-    if tmp_maps.exists():
-        os.replace(tmp_maps, eval_dir / "maps.npy")
-    atomic_write_bytes(eval_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
-    now = time.perf_counter()
-    model = model_config(cfg)
-    result = {
-        "schema_version": SCHEMA_VERSION,
-        "run_id": str(eval_dir.relative_to(Path(cfg.paths.runs))),  # run_paths puts every run under paths.runs
-        "status": "complete",
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "model": {**model_provenance(model), "num_parameters": int(train_record["num_parameters"])},
-        "protocol": cfg.protocol.name,
-        "data": data_provenance(context.dataset),
-        "split": split_provenance(split_name(cfg), subset, context.split),
-        "counts": scores.counts,
-        "metrics": {k: (None if v is None else v.to_dict()) for k, v in scores.metrics.items()},
-        "curves": scores.curves,
-        "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed)},
-        "provenance": provenance(),
-        "timing": {"train_wall_s": train_record["train_wall_s"], "eval_wall_s": round(now - eval_started, 2),
-                   "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
-        "training": {k: train_record.get(k)
-                     for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence", "init",
-                               "resumed_at_epochs")},
-        "artifacts": artifact_hashes(eval_dir),
-        "settings": run_settings(cfg),
-    }
-    write_result(validate_result(result, source=str(paths.result)), paths.result)
-    return eval_dir

@@ -87,7 +87,7 @@ class RootModel:
 
 def load_root_model(checkpoint: Path) -> RootModel:
     """The checkpoint's adapter; predict has one camera, so only single-view models are accepted."""
-    from benchmark.train.checkpoint import load_model
+    from benchmark.eval.checkpoint import load_model
 
     adapter, ckpt = load_model(checkpoint)
     views = tuple(adapter.views)

@@ -315,7 +315,7 @@ def test_run_avoidance_errors(tiny):
 
 def _checkpoint(folder: Path, *, map: bool = True) -> Path:
     from benchmark.registry import build_adapter
-    from benchmark.train.checkpoint import save_model
+    from benchmark.eval.checkpoint import save_model
 
     torch.manual_seed(0)
     adapter = build_adapter("copilot_3d_st", views="root", map=map, image_size=IMAGE, size="tiny")

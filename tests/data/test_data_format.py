@@ -252,7 +252,7 @@ def test_read_only_dataset_is_checked_without_a_record(copy: Path, monkeypatch: 
 def test_result_provenance_is_the_checked_hashes(copy: Path) -> None:
     """result.json records what the open recomputed, not dataset.json's copy."""
     from benchmark.data.integrity import labels_sha256
-    from benchmark.train.runner import data_provenance
+    from benchmark.eval.evaluate import data_provenance
 
     ds = open_dataset(copy)
     ds.meta["sha256"] = {"labels": "stale", "frames": "stale", "dataset": "stale"}

@@ -17,8 +17,8 @@ from PIL import Image
 from baselines.common import ACROSS_VIEWS, SPACE_TIME, SPACE_VIEW, TOKENS, WITHIN_FRAME, Attention
 from benchmark.errors import BenchmarkError
 from benchmark.registry import build_adapter
-from benchmark.results.figures import choose_samples, figures_command, make_figures, resolve_run_folder
-from benchmark.results.rollout import StageAttention, attention_weights, capture_attention, rollout, rollout_maps
+from benchmark.eval.figures import choose_samples, figures_command, make_figures, resolve_run_folder
+from benchmark.eval.rollout import StageAttention, attention_weights, capture_attention, rollout, rollout_maps
 
 IMAGE = 32
 
@@ -140,8 +140,8 @@ def _run_folder(root: Path, fake, *, name: str = "copilot_4d_stv_full", views: s
     """A training folder + evaluation folder as the runner writes them, from an untrained tiny model."""
     from benchmark.data.loader import WindowDataset
     from benchmark.results.scoring import write_predictions
-    from benchmark.train.checkpoint import save_model
-    from benchmark.train.runner import predict
+    from benchmark.eval.checkpoint import save_model
+    from benchmark.eval.evaluate import predict
 
     dataset, split = fake
     torch.manual_seed(0)

@@ -11,8 +11,8 @@ from omegaconf import OmegaConf
 
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import MetricValue
-from benchmark.results import rescore
-from benchmark.results.rescore import COMPARE_METRICS, compare_command, format_metric, score_command
+from benchmark.eval import rescore
+from benchmark.eval.rescore import COMPARE_METRICS, compare_command, format_metric, score_command
 from benchmark.results.scoring import paired_bootstrap, score, write_predictions
 from tests.results.test_result_scoring import labels, maps, predictions
 
@@ -138,7 +138,7 @@ def test_named_file_has_its_own_maps(tmp_path: Path) -> None:
 
 def test_validate_checks_the_named_file(tmp_path: Path) -> None:
     """Issue 11.2: `validate predictions=DIR/model_c.parquet` said ok for 9-long joint vectors."""
-    from benchmark.results.rescore import validate_command
+    from benchmark.validation import validate_command
 
     run, _ = _two_files_in_one_folder(tmp_path)
     bad = tmp_path / "dir" / "model_c.parquet"

@@ -7,7 +7,8 @@ import torch
 from benchmark.errors import BenchmarkError
 from benchmark.train.experiments import entry_overrides
 from benchmark.contract import map_log_probs, map_probs
-from benchmark.train.runner import adapter_name, model_provenance
+from benchmark.eval.context import adapter_name
+from benchmark.eval.evaluate import model_provenance
 
 
 def test_experiment_entry_overrides_and_errors():

@@ -1,7 +1,6 @@
-"""`score`, `compare` and `validate`: work on saved predictions without the model."""
+"""`score`, `compare` and `validate PREDICTIONS`: work on saved predictions without the model."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -21,7 +20,7 @@ COMPARE_METRICS: tuple[str, ...] = ("col_acc", "f1@4", "f1@6", "f1@10", "col_aur
 
 def _labels_and_loader(cfg: DictConfig, *, views: list[str] | None = None):
     from benchmark.data.loader import WindowDataset
-    from benchmark.train.runner import prepare_data, split_name
+    from benchmark.eval.context import prepare_data, split_name
 
     context = prepare_data(cfg)
     subset = SPLIT_TEST_SUBSET[split_name(cfg)]
@@ -152,30 +151,7 @@ def compare_command(cfg: DictConfig) -> str:
     return "\n".join(lines)
 
 
-def validate_command(cfg: DictConfig) -> str:
-    """Check a predictions file against its split, or (without one) that the config can run."""
-    if cfg.predictions:
-        path, predictions, maps, labels, _ = _load(cfg, cfg.predictions)
-        return f"ok: {path} has valid predictions for all {len(labels)} windows" + ("" if maps is None else " and maps")
-    from omegaconf import OmegaConf
-
-    from benchmark.data.paths import load_tier_config
-    from benchmark.data.splits import load_split
-    from benchmark.profiling import parameter_count
-    from benchmark.train.module import check_optim_names
-    from benchmark.train.runner import build_adapter_for, run_paths
-
-    if cfg.data.get("kind") == "synth":
-        load_tier_config(cfg.data.name)
-        split = load_split(cfg.data.name)
-        split_info = f"split file {split.path.name} (sha256 {split.sha256[:12]})"
-    else:
-        split_info = "native dataset"
-    adapter = build_adapter_for(cfg)
-    check_optim_names(cfg.protocol.optimizer, cfg.protocol.scheduler)
-    params = parameter_count(adapter)
-    paths = run_paths(cfg)
-    return (f"ok: model {cfg.model.get('name')} ({params:,} parameters, views {list(adapter.views)}, "
-            f"{adapter.modality}, map={adapter.predicts_map}); data {cfg.data.name}, {split_info}; "
-            f"protocol {cfg.protocol.name}; run folder {paths.eval_dir}\n"
-            + json.dumps(OmegaConf.to_container(cfg.protocol, resolve=True)))
+def check_predictions_file(cfg: DictConfig) -> str:
+    """``validate PREDICTIONS``: the file (and its maps) against the split's labels."""
+    path, predictions, maps, labels, _ = _load(cfg, cfg.predictions)
+    return f"ok: {path} has valid predictions for all {len(labels)} windows" + ("" if maps is None else " and maps")

@@ -43,7 +43,7 @@ def _open_run(folder: Path) -> _Run:
     """An evaluation folder: its config, predictions, maps (when the model predicts them) and model."""
     from omegaconf import OmegaConf
 
-    from benchmark.train.checkpoint import load_model
+    from benchmark.eval.checkpoint import load_model
 
     missing = [name for name in (CONFIG, PREDICTIONS_FILE) if not (folder / name).is_file()]
     if missing:
@@ -141,7 +141,7 @@ def _check_samples(samples: Any) -> None:
 def _draw(run: _Run, out: Path, *, dataset: Any, split: Any, samples: int, attention_run: Path | None) -> list[Path]:
     """:func:`make_figures` on an opened run (the CLI opens it first to learn its dataset)."""
     from benchmark.data.loader import WindowDataset
-    from benchmark.results.rollout import attention_modules, rollout_maps
+    from benchmark.eval.rollout import attention_modules, rollout_maps
 
     attention: nn.Module | None = run.adapter if run.maps is None else None
     if attention_run is not None:

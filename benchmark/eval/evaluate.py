@@ -1,0 +1,168 @@
+"""Predict a split with an adapter and write the run's evaluation folder (``<split>/`` of a run).
+
+``run`` evaluates the adapter it trained or reused; ``figures``, ``avoid`` and ``predict`` read
+the checkpoint and the provenance records written here.
+"""
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm.auto import tqdm
+
+from benchmark.atomic import atomic_write_bytes
+from benchmark.constants import NUM_JOINTS, SPLIT_TEST_SUBSET
+from benchmark.eval.context import DataContext, adapter_name, model_config, split_name, window_loader
+from benchmark.results.schema import RESULT_FILE
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    train_dir: Path
+    eval_dir: Path
+
+    @property
+    def result(self) -> Path:
+        return self.eval_dir / RESULT_FILE
+
+
+def model_provenance(model: Mapping[str, Any]) -> dict[str, Any]:
+    """The model fields ``result.json`` and ``avoidance.json`` record.
+
+    A key a hand-written checkpoint config lacks reads as None, except ``map``: the registry's default, true."""
+    return {"name": adapter_name(model), "views": model.get("views"), "modality": model.get("modality"),
+            "map": bool(model.get("map", True)), "size": model.get("size")}
+
+
+def data_provenance(dataset: Any) -> dict[str, Any]:
+    """Which dataset (format version and hashes) a result was computed on: the hashes the open checked."""
+    return {"name": dataset.name, "version": dataset.meta["format_version"], "dataset_hash": dataset.dataset_sha256,
+            "labels_hash": dataset.labels_sha256, "frames_hash": dataset.frames_sha256}
+
+
+def split_provenance(name: str, subset: str, split: Any) -> dict[str, Any]:
+    """Which split file (and its test subset) a result was computed on."""
+    return {"name": name, "subset": subset, "file": split.path.name, "sha256": split.sha256}
+
+
+def run_settings(cfg: DictConfig) -> dict[str, Any]:
+    """The resolved settings a result depends on besides its folder's name: the whole protocol, the
+    model config (protocol size filled in), the seed and the bootstrap."""
+    protocol = OmegaConf.to_container(cfg.protocol, resolve=True)
+    bootstrap = cfg.get("bootstrap")  # absent from a config.yaml older than the bootstrap settings
+    return {"protocol": protocol, "model": model_config(cfg), "seed": cfg.get("seed"),
+            "bootstrap": None if bootstrap is None else OmegaConf.to_container(bootstrap, resolve=True)}
+
+
+def artifact_hashes(eval_dir: Path) -> dict[str, dict[str, str]]:
+    """The predictions and weights behind a result, by path relative to it and sha256."""
+    from benchmark.atomic import sha256_file
+    from benchmark.results.scoring import PREDICTIONS_FILE
+    from benchmark.eval.checkpoint import CHECKPOINT_NAME
+
+    files = {"predictions": PREDICTIONS_FILE, "model": f"../{CHECKPOINT_NAME}"}
+    return {k: {"file": f, "sha256": sha256_file(eval_dir / f)} for k, f in files.items() if (eval_dir / f).is_file()}
+
+
+@torch.no_grad()
+def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, maps_path: Path | None,
+            desc: str = "evaluate") -> tuple[pd.DataFrame, Any]:
+    """Run the adapter over a loader; returns predictions and the per-window KL terms.
+
+    Maps are streamed into a float16 ``.npy`` memmap (written under a temporary name and
+    renamed by the caller's atomic step) so evaluation never holds all maps in memory.
+    """
+    from benchmark.contract import call_adapter
+    from benchmark.metrics import KLTerms, kl_terms
+    from benchmark.contract import map_probs
+
+    adapter.eval()
+    data = loader.dataset
+    n = len(data)
+    ids: list[str] = []
+    col_prob = np.empty(n, dtype=np.float64)
+    joint_prob = np.empty((n, NUM_JOINTS), dtype=np.float64)
+    kl_sum = np.zeros(n, dtype=np.float64)
+    kl_count = np.zeros(n, dtype=np.int64)
+    kl_uniform = np.zeros(n, dtype=np.float64)
+    maps = None
+    offset = 0
+    for batch in tqdm(loader, desc=desc, unit="batch", leave=False):
+        out = call_adapter(adapter, batch["frames"])
+        b = batch["frames"].shape[0]
+        ids.extend(batch["sample_id"])
+        col_prob[offset:offset + b] = torch.sigmoid(out.col_logit.float()).numpy()
+        joint_prob[offset:offset + b] = torch.sigmoid(out.joint_logits.float()).numpy()
+        if out.map_logits is not None:
+            prob = map_probs(out.map_logits).numpy()
+            terms = kl_terms(batch["map"].numpy(), prob, batch["map_valid"].numpy())
+            kl_sum[offset:offset + b] = terms.sum
+            kl_count[offset:offset + b] = terms.count
+            kl_uniform[offset:offset + b] = terms.uniform
+            if maps_path is not None:
+                if maps is None:
+                    maps = np.lib.format.open_memmap(maps_path, mode="w+", dtype=np.float16, shape=(n, *prob.shape[1:]))
+                maps[offset:offset + b] = prob.astype(np.float16)
+        offset += b
+    if maps is not None:
+        maps.flush()
+        del maps
+    predictions = pd.DataFrame({"sample_id": ids, "col_prob": col_prob, "joint_prob": list(joint_prob)})
+    kl = KLTerms(sum=kl_sum, count=kl_count, uniform=kl_uniform) if kl_count.any() else None
+    return predictions, kl
+
+
+def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module,
+                       train_record: Mapping[str, Any], *, eval_started: float) -> Path:
+    from benchmark.results.provenance import provenance
+    from benchmark.results.schema import SCHEMA_VERSION, validate_result, write_result
+    from benchmark.results.scoring import score, write_predictions
+
+    subset = SPLIT_TEST_SUBSET[split_name(cfg)]
+    eval_dir = paths.eval_dir
+    eval_dir.mkdir(parents=True, exist_ok=True)
+    loader = window_loader(context, subset, adapter, cfg, batch_size=int(cfg.protocol.eval_batch_size), shuffle=False)
+    tmp_maps = eval_dir / ".maps.npy.tmp"
+    predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
+                              desc=f"evaluate {subset}")
+    labels = loader.dataset.labels_frame()
+    scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
+    write_predictions(eval_dir, predictions)
+    if tmp_maps.exists():
+        os.replace(tmp_maps, eval_dir / "maps.npy")
+    atomic_write_bytes(eval_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
+    now = time.perf_counter()
+    model = model_config(cfg)
+    result = {
+        "schema_version": SCHEMA_VERSION,
+        "run_id": str(eval_dir.relative_to(Path(cfg.paths.runs))),  # run_paths puts every run under paths.runs
+        "status": "complete",
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "model": {**model_provenance(model), "num_parameters": int(train_record["num_parameters"])},
+        "protocol": cfg.protocol.name,
+        "data": data_provenance(context.dataset),
+        "split": split_provenance(split_name(cfg), subset, context.split),
+        "counts": scores.counts,
+        "metrics": {k: (None if v is None else v.to_dict()) for k, v in scores.metrics.items()},
+        "curves": scores.curves,
+        "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed)},
+        "provenance": provenance(),
+        "timing": {"train_wall_s": train_record["train_wall_s"], "eval_wall_s": round(now - eval_started, 2),
+                   "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
+        "training": {k: train_record.get(k)
+                     for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence", "init",
+                               "resumed_at_epochs")},
+        "artifacts": artifact_hashes(eval_dir),
+        "settings": run_settings(cfg),
+    }
+    write_result(validate_result(result, source=str(paths.result)), paths.result)
+    return eval_dir
