@@ -17,7 +17,7 @@ from einops import rearrange
 from torch import Tensor, nn
 
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS
-from benchmark.contract import AdapterOutput, PretrainedFile
+from benchmark.contract import AdapterOutput, AttentionStage, PretrainedFile
 from benchmark.errors import BenchmarkError, unknown_name
 
 #: Input channels per modality.
@@ -183,6 +183,22 @@ class Attention(nn.Module):
             out = out + attend(q, k, v, pattern=pattern, impl=self.impl)
         return self.proj(rearrange(out, "b v t n h d -> b v t n (h d)"))
 
+    def attention_weights(self, x: Tensor, pattern: str) -> Tensor:
+        """The softmax weights ``[G, heads, L, L]`` this block applies for ``pattern`` to input ``x [B, V, T, N, D]``
+        (recomputed from its q/k projection: the fused kernel never materialises them)."""
+        q, k, _ = rearrange(self.qkv(x), "b v t n (three h d) -> three b v t n h d", three=3, h=self.heads)
+        q, k = (rearrange(y, f"{TOKENS} -> {pattern}") for y in (q, k))
+        return ((q @ k.transpose(-2, -1)) * q.shape[-1] ** -0.5).softmax(dim=-1)
+
+    def stage(self, x: Tensor) -> AttentionStage:
+        """This block's step on input ``x [B, V, T, N, D]`` as attention rollout reads it: per pattern the
+        head-averaged weights and which tokens (flat positions) form each of its sequences."""
+        b, v, t, n = x.shape[:4]
+        ids = torch.arange(b * v * t * n).reshape(b, v, t, n)[..., None, None]
+        return AttentionStage(tokens=(b, v, t, n),
+                              weights=tuple(self.attention_weights(x, p).mean(dim=1) for p in self.patterns),
+                              index=tuple(rearrange(ids, f"{TOKENS} -> {p}")[:, 0, :, 0] for p in self.patterns))
+
 
 class Block(nn.Module):
     """Pre-LN transformer block: one residual attention step per entry of ``stages``, then the MLP."""
@@ -302,6 +318,20 @@ class TransformerAdapter(nn.Module):
         from baselines.pretrained import load_timesformer
 
         return load_timesformer(self, path)
+
+    def attention_stages(self, frames: Tensor) -> list[AttentionStage]:
+        """The contract's rollout hook (``benchmark.contract.ATTENTION_HOOK``): every attention block's
+        stage on ``frames``, in execution order, captured by forward pre-hooks during one forward pass."""
+        stages: list[AttentionStage] = []
+        handles = [m.register_forward_pre_hook(lambda module, args: stages.append(module.stage(args[0])))
+                   for m in self.modules() if isinstance(m, Attention)]
+        try:
+            with torch.no_grad():
+                self(frames)
+        finally:
+            for handle in handles:
+                handle.remove()
+        return stages
 
     def embed(self, frames: Tensor) -> Tensor:
         """``frames [B, V, T, C, H, W]`` -> tokens ``[B, V, T, N, D]`` (eq. 1)."""

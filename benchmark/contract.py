@@ -2,7 +2,8 @@
 
 The harness owns losses, activations and metrics, so an adapter returns raw logits only;
 ``validate_output`` turns a wrong shape or a NaN into a one-line error naming the adapter
-instead of a broadcast bug deep inside a loss.
+instead of a broadcast bug deep inside a loss. ``ATTENTION_HOOK`` is the one optional method
+the harness calls besides ``forward``: what attention rollout needs, so a plug-in can offer it.
 """
 from __future__ import annotations
 
@@ -112,3 +113,61 @@ def map_probs(map_logits: torch.Tensor) -> torch.Tensor:
 
     The per-pixel probabilities evaluation scores, ``avoid`` steers by and ``predict`` draws."""
     return F.softmax(map_logits.flatten(-2).float(), dim=-1).reshape(map_logits.shape)
+
+
+#: The optional adapter method attention rollout calls: ``attention_stages(frames) -> list[AttentionStage]``.
+ATTENTION_HOOK = "attention_stages"
+
+
+@dataclass(frozen=True, kw_only=True)
+class AttentionStage:
+    """One residual attention step of a forward pass, in the terms rollout needs (docs/adapters.md).
+
+    ``tokens`` is the token grid ``(B, V, T, N)``: N patches per frame, a square grid in row-major
+    order. Per attention pattern of the step (patterns are summed, eq. 5-6), ``weights`` holds the
+    head-averaged softmax ``[G, L, L]`` over G sequences of L tokens and ``index`` ``[G, L]`` the flat
+    position in ``tokens`` of each sequence's tokens; each pattern's sequences partition the tokens.
+    """
+
+    tokens: tuple[int, int, int, int]
+    weights: tuple[Tensor, ...]
+    index: tuple[Tensor, ...]
+
+
+def _stage_problem(stage: object, tokens: tuple[int, ...]) -> str | None:
+    """What makes ``stage`` unusable for rollout over ``tokens`` (the first stage's grid), or None."""
+    if not isinstance(stage, AttentionStage):
+        return f"must be an AttentionStage, got {type(stage).__name__}"
+    if len(stage.tokens) != 4:
+        return f"has tokens {list(stage.tokens)}, expected the four sizes (B, V, T, N)"
+    if tuple(stage.tokens) != tokens:
+        return f"has tokens {list(stage.tokens)}, but the first stage has {list(tokens)}"
+    if not stage.weights or len(stage.weights) != len(stage.index):
+        return f"needs one index per weights tensor and at least one, got {len(stage.weights)} and {len(stage.index)}"
+    total = tokens[0] * tokens[1] * tokens[2] * tokens[3]
+    for weights, index in zip(stage.weights, stage.index):
+        g, length = index.shape if index.dim() == 2 else (0, 0)
+        if tuple(weights.shape) != (g, length, length) or g * length != total:
+            return (f"weights {list(weights.shape)} and index {list(index.shape)} do not form [G, L, L] and [G, L] "
+                    f"sequences covering the {total} tokens")
+    return None
+
+
+def attention_stages(adapter: torch.nn.Module, frames: Tensor) -> list[AttentionStage]:
+    """The adapter's attention stages on ``frames``, in execution order, checked for rollout; an adapter
+    without ``ATTENTION_HOOK`` (a CNN, a plug-in that does not offer it) is a one-line error."""
+    name = adapter_label(adapter)
+    hook = getattr(adapter, ATTENTION_HOOK, None)
+    if not callable(hook):
+        raise BenchmarkError(f"adapter {name!r} has no {ATTENTION_HOOK}(frames) method, which attention "
+                             "rollout needs (docs/adapters.md)")
+    with torch.no_grad():
+        stages = list(hook(frames))
+    if not stages:
+        raise BenchmarkError(f"adapter {name!r}: {ATTENTION_HOOK} returned no attention stage")
+    tokens = tuple(getattr(stages[0], "tokens", ()))
+    for i, stage in enumerate(stages):
+        problem = _stage_problem(stage, tokens)
+        if problem:
+            raise BenchmarkError(f"adapter {name!r}: {ATTENTION_HOOK} stage {i} {problem}")
+    return stages

@@ -87,3 +87,61 @@ def test_evaluation_refuses_a_nan_in_a_later_batch():
               "map_valid": torch.zeros(1, 5, dtype=torch.bool)} for i in range(4)]
     with pytest.raises(BenchmarkError, match="adapter 'broken': col_logit contains non-finite values"):
         predict(_Broken(good=1), DataLoader(items, batch_size=2), maps_path=None)
+
+
+# ----------------------------------------------------------------------------- the attention rollout hook
+
+class _Hooked(torch.nn.Module):
+    """An adapter whose ``attention_stages`` returns whatever the test gives it."""
+
+    NAME = "hooked"
+
+    def __init__(self, stages) -> None:
+        super().__init__()
+        self.stages = stages
+
+    def attention_stages(self, frames):
+        return self.stages
+
+
+def _stage(tokens=(1, 1, 5, 4), groups=5, length=4, *, weights=None, index=None):
+    from benchmark.contract import AttentionStage
+
+    return AttentionStage(tokens=tokens, weights=(torch.ones(groups, length, length),) if weights is None else weights,
+                          index=(torch.arange(groups * length).reshape(groups, length),) if index is None else index)
+
+
+def test_attention_stages_returns_the_checked_stages():
+    from benchmark.contract import attention_stages
+
+    stages = [_stage(), _stage()]
+    assert attention_stages(_Hooked(stages), torch.zeros(1)) == stages
+
+
+@pytest.mark.parametrize(
+    ("stages", "message"),
+    [
+        ([], "attention_stages returned no attention stage"),
+        (["x"], "stage 0 must be an AttentionStage, got str"),
+        ([_stage(tokens=(1, 5, 4))], r"stage 0 has tokens \[1, 5, 4\], expected the four sizes \(B, V, T, N\)"),
+        ([_stage(), _stage(tokens=(1, 1, 5, 9), groups=5, length=9)],
+         r"stage 1 has tokens \[1, 1, 5, 9\], but the first stage has \[1, 1, 5, 4\]"),
+        ([_stage(index=())], "stage 0 needs one index per weights tensor and at least one, got 1 and 0"),
+        ([_stage(weights=(torch.ones(5, 4, 3),))],
+         r"stage 0 weights \[5, 4, 3\] and index \[5, 4\] do not form \[G, L, L\] and \[G, L\] sequences covering the 20"),
+        ([_stage(groups=4, length=4)], r"weights \[4, 4, 4\] and index \[4, 4\] do not form .* covering the 20 tokens"),
+    ],
+)
+def test_attention_stages_that_rollout_cannot_use_are_named(stages, message):
+    from benchmark.contract import attention_stages
+
+    with pytest.raises(BenchmarkError, match=f"^adapter 'hooked': .*{message}"):
+        attention_stages(_Hooked(stages), torch.zeros(1))
+
+
+def test_an_adapter_without_the_hook_is_one_line_naming_it_and_the_hook():
+    from benchmark.contract import attention_stages
+
+    with pytest.raises(BenchmarkError, match=r"^adapter 'broken' has no attention_stages\(frames\) method, which "
+                                             r"attention rollout needs \(docs/adapters.md\)$"):
+        attention_stages(_Broken(), torch.zeros(1))

@@ -140,8 +140,9 @@ def _check_samples(samples: Any) -> None:
 
 def _draw(run: _Run, out: Path, *, dataset: Any, split: Any, samples: int, attention_run: Path | None) -> list[Path]:
     """:func:`make_figures` on an opened run (the CLI opens it first to learn its dataset)."""
+    from benchmark.contract import ATTENTION_HOOK, adapter_label
     from benchmark.data.loader import WindowDataset
-    from benchmark.eval.rollout import attention_modules, rollout_maps
+    from benchmark.eval.rollout import rollout_maps
 
     attention: nn.Module | None = run.adapter if run.maps is None else None
     if attention_run is not None:
@@ -151,9 +152,11 @@ def _draw(run: _Run, out: Path, *, dataset: Any, split: Any, samples: int, atten
                                  f"({other.adapter.modality}) but run {run.folder} reads "
                                  f"{', '.join(run.adapter.views)} ({run.adapter.modality}); compare like with like")
         attention = other.adapter
-    if attention is not None and run.maps is None and not attention_modules(attention):
-        raise BenchmarkError(f"run {run.folder} has no predicted maps (map=false) and its adapter "
-                             f"{type(run.adapter).__name__} has no attention to roll out; nothing to draw")
+    if attention is not None and not callable(getattr(attention, ATTENTION_HOOK, None)):
+        where = (f"attention run {attention_run}:" if attention_run is not None
+                 else f"run {run.folder} has no predicted maps (map=false) and")
+        raise BenchmarkError(f"{where} its adapter {adapter_label(attention)!r} has no {ATTENTION_HOOK} method for "
+                             "attention rollout (docs/adapters.md); nothing to draw")
     data = WindowDataset(dataset, split, run.subset, views=list(run.adapter.views), modality=run.adapter.modality,
                          heatmap_sigma=run.heatmap_sigma)
     labels = data.labels_frame()

@@ -15,10 +15,11 @@ from omegaconf import OmegaConf
 from PIL import Image
 
 from baselines.common import ACROSS_VIEWS, SPACE_TIME, SPACE_VIEW, TOKENS, WITHIN_FRAME, Attention
+from benchmark.contract import AdapterOutput, AttentionStage, attention_stages
 from benchmark.errors import BenchmarkError
 from benchmark.registry import build_adapter
 from benchmark.eval.figures import choose_samples, figures_command, make_figures, resolve_run_folder
-from benchmark.eval.rollout import StageAttention, attention_weights, capture_attention, rollout, rollout_maps
+from benchmark.eval.rollout import rollout, rollout_maps
 
 IMAGE = 32
 
@@ -33,26 +34,24 @@ def test_recomputed_weights_reproduce_the_fused_attention(patterns):
     _, _, v = rearrange(module.qkv(x), "b v t n (three h d) -> three b v t n h d", three=3, h=2)
     out = 0
     for p in patterns:
-        mixed = attention_weights(module, x, p) @ rearrange(v, f"{TOKENS} -> {p}")
+        mixed = module.attention_weights(x, p) @ rearrange(v, f"{TOKENS} -> {p}")
         out = out + rearrange(mixed, f"{p} -> {TOKENS}", b=2, v=3, t=5, n=4)
     expected = module(x)
     torch.testing.assert_close(module.proj(rearrange(out, "b v t n h d -> b v t n (h d)")), expected,
                                atol=1e-5, rtol=1e-5)
 
 
-def _dense(stage: StageAttention) -> torch.Tensor:
+def _dense(stage: AttentionStage) -> torch.Tensor:
     """The stage's full mixing matrix over the tokens of batch item 0 (test reference only)."""
-    b, v, t, n = stage.shape
+    b, v, t, n = stage.tokens
     tokens = v * t * n
-    index = torch.arange(b * tokens).reshape(b, v, t, n)
     total = torch.eye(b * tokens)
-    for pattern, weights in zip(stage.patterns, stage.weights):
-        ids = rearrange(index[..., None, None], f"{TOKENS} -> {pattern}")[:, 0, :, 0]
+    for weights, ids in zip(stage.weights, stage.index):
         a = torch.zeros(b * tokens, b * tokens)
         for g in range(ids.shape[0]):
             a[ids[g][:, None], ids[g][None, :]] = weights[g]
         total = total + a
-    return (total / (len(stage.patterns) + 1))[:tokens, :tokens]
+    return (total / (len(stage.weights) + 1))[:tokens, :tokens]
 
 
 @pytest.mark.parametrize("name", ["copilot_4d_stv_full", "copilot_4d_stv_div", "copilot_3d_st"])
@@ -60,7 +59,7 @@ def test_rollout_equals_the_dense_matrix_product(name):
     torch.manual_seed(0)
     adapter = build_adapter(name, views="all", map=False, image_size=16, size="tiny", depth=2).eval()
     frames = torch.rand(1, 6, 5, 3, 16, 16)
-    stages = capture_attention(adapter, frames)
+    stages = attention_stages(adapter, frames)
     assert len(stages) == 2 * (3 if name == "copilot_4d_stv_div" else 1)
     product = torch.eye(_dense(stages[0]).shape[0])
     for stage in stages:
@@ -71,10 +70,16 @@ def test_rollout_equals_the_dense_matrix_product(name):
     assert got.sum().item() == pytest.approx(1.0, abs=1e-5)
 
 
+def _within_frame(tokens: tuple[int, int, int, int]) -> torch.Tensor:
+    """Index of one sequence per frame (the patches of one view at one time), as ``AttentionStage.index``."""
+    b, v, t, n = tokens
+    return torch.arange(b * v * t * n).reshape(b * v * t, n)
+
+
 def test_identity_attention_gives_one_hot_maps():
     shape = (1, 2, 5, 4)
     eye = torch.eye(4).expand(2 * 5, 4, 4)
-    stages = [StageAttention(patterns=(WITHIN_FRAME,), weights=(eye,), shape=shape) for _ in range(3)]
+    stages = [AttentionStage(tokens=shape, weights=(eye,), index=(_within_frame(shape),)) for _ in range(3)]
     query = torch.zeros(shape)
     query[0, 1, 3, 2] = 1.0
     torch.testing.assert_close(rollout(stages, query), query)
@@ -87,26 +92,59 @@ def test_rollout_maps_are_distributions_at_image_size():
     torch.testing.assert_close(maps.flatten(-2).sum(-1), torch.ones(2, 1, 5))
 
 
-class _ThreePatches(torch.nn.Module):
-    """An attention adapter whose frames have 3 patches, which no square grid holds."""
+class _PlugIn(torch.nn.Module):
+    """A plug-in adapter that uses nothing of ``baselines``: one softmax attention over all 20 patch tokens
+    (5 frames x 2 x 2 patches of 2 x 2 pixels) of a sample, offered through the contract's rollout hook."""
 
-    def __init__(self) -> None:
+    NAME = "plugin"
+    views, modality, predicts_map = ("pelvis",), "rgb", False
+
+    def __init__(self, *, patches: int = 4) -> None:
         super().__init__()
-        self.attn = Attention(dim=4, heads=1, patterns=(WITHIN_FRAME,), impl="sdpa")
+        self.patches = patches
+        self.query = torch.nn.Linear(12, 4)
 
-    def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        return self.attn(frames.flatten(3)[..., :12].reshape(*frames.shape[:3], 3, 4))
+    def _tokens(self, frames: torch.Tensor) -> torch.Tensor:
+        """``[B, 1, 5, 3, 4, 4]`` -> ``[B, 20, 12]``: each frame's 2 x 2 patches, row-major."""
+        x = rearrange(frames, "b v t c (gh ph) (gw pw) -> b (v t gh gw) (c ph pw)", ph=2, pw=2)
+        return x[:, : 5 * self.patches]
+
+    def _weights(self, frames: torch.Tensor) -> torch.Tensor:
+        q = self.query(self._tokens(frames))
+        return (q @ q.transpose(-2, -1)).softmax(dim=-1)
+
+    def forward(self, frames: torch.Tensor) -> AdapterOutput:
+        pooled = (self._weights(frames) @ self._tokens(frames)).mean(dim=(1, 2))
+        return AdapterOutput(col_logit=pooled, joint_logits=pooled[:, None].expand(-1, 10))
+
+    def attention_stages(self, frames: torch.Tensor) -> list[AttentionStage]:
+        b, length = frames.shape[0], 5 * self.patches
+        return [AttentionStage(tokens=(b, 1, 5, self.patches), weights=(self._weights(frames),),
+                               index=(torch.arange(b * length).reshape(b, length),))]
+
+
+def test_a_plug_in_with_the_hook_rolls_out():
+    torch.manual_seed(0)
+    adapter, frames = _PlugIn().eval(), torch.rand(2, 1, 5, 3, 4, 4)
+    maps = rollout_maps(adapter, frames)
+    assert maps.shape == (2, 1, 5, 4, 4)
+    torch.testing.assert_close(maps.flatten(-2).sum(-1), torch.ones(2, 1, 5))
+    weights = adapter._weights(frames)  # one stage: (A + I) / 2 applied to the uniform query
+    relevance = (torch.full((2, 20), 1 / 20)[:, None] @ ((weights + torch.eye(20)) / 2))[:, 0]
+    torch.testing.assert_close(rollout(attention_stages(adapter, frames)).flatten(1), relevance)
 
 
 def test_rollout_errors():
     with pytest.raises(BenchmarkError, match="3 patches per frame do not form a square grid"):
-        rollout_maps(_ThreePatches(), torch.rand(1, 1, 5, 3, 4, 4))
+        rollout_maps(_PlugIn(patches=3), torch.rand(1, 1, 5, 3, 4, 4))
     cnn = build_adapter("time2col", views="root", map=False, image_size=IMAGE, size="tiny")
-    with pytest.raises(BenchmarkError, match="'Time2Col' has no attention blocks"):
-        capture_attention(cnn, torch.rand(1, 1, 5, 3, IMAGE, IMAGE))
+    with pytest.raises(BenchmarkError, match=r"^adapter 'time2col' has no attention_stages\(frames\) method, "
+                                             r"which attention rollout needs \(docs/adapters.md\)$"):
+        rollout_maps(cnn, torch.rand(1, 1, 5, 3, IMAGE, IMAGE))
     with pytest.raises(BenchmarkError, match="at least one attention stage"):
         rollout([])
-    stage = StageAttention(patterns=(WITHIN_FRAME,), weights=(torch.eye(4).expand(10, 4, 4),), shape=(1, 2, 5, 4))
+    stage = AttentionStage(tokens=(1, 2, 5, 4), weights=(torch.eye(4).expand(10, 4, 4),),
+                           index=(_within_frame((1, 2, 5, 4)),))
     with pytest.raises(BenchmarkError, match=r"query has shape \[1, 2, 5, 3\], expected tokens \[1, 2, 5, 4\]"):
         rollout([stage], torch.zeros(1, 2, 5, 3))
 
@@ -187,8 +225,11 @@ def test_figure_errors(fake, tmp_path):
     pd.read_parquet(root / "predictions.parquet").iloc[:0].to_parquet(root / "predictions.parquet")
     with pytest.raises(BenchmarkError, match="window .* of subset train is missing from .*predictions.parquet"):
         make_figures(root, tmp_path / "x", dataset=dataset, split=split, samples=20)
-    with pytest.raises(BenchmarkError, match="no predicted maps .* Time2Col has no attention"):
+    with pytest.raises(BenchmarkError, match="no predicted maps \\(map=false\\) and its adapter 'time2col' has no "
+                                             "attention_stages method for attention rollout"):
         make_figures(cnn, tmp_path / "x", dataset=dataset, split=split)
+    with pytest.raises(BenchmarkError, match="^attention run .*: its adapter 'time2col' has no attention_stages method"):
+        make_figures(root, tmp_path / "x", dataset=dataset, split=split, attention_run=cnn)
     with pytest.raises(BenchmarkError, match="samples must be a whole number >= 1, got 0"):
         make_figures(six, tmp_path / "x", dataset=dataset, split=split, samples=0)
     with pytest.raises(BenchmarkError, match="not an evaluated run folder: missing config.yaml, predictions.parquet"):
