@@ -17,7 +17,7 @@ from torch.utils.flop_counter import FlopCounterMode, sdpa_flop_count
 from tqdm import tqdm
 
 from benchmark.constants import NUM_FRAMES
-from benchmark.contract import AdapterOutput
+from benchmark.contract import AdapterOutput, call_adapter
 from benchmark.errors import BenchmarkError
 from benchmark.registry import build_adapter
 
@@ -81,9 +81,10 @@ _CUSTOM_FLOPS = {torch.ops.aten._scaled_dot_product_flash_attention_for_cpu: _cp
 
 
 def forward_flops(model: nn.Module, frames: Tensor) -> int:
-    """Forward FLOPs (2 per multiply-add), fused CPU attention included."""
+    """Forward FLOPs (2 per multiply-add), fused CPU attention included. The first call of a profile,
+    so its output is checked against the contract before anything is timed."""
     with torch.no_grad(), FlopCounterMode(display=False, custom_mapping=_CUSTOM_FLOPS) as counter:
-        model(frames)
+        call_adapter(model, frames)
     return int(counter.get_total_flops())
 
 

@@ -174,6 +174,30 @@ def test_model_controller_gates_and_turns_away_from_predicted_side():
     assert early.turn(_FakeRollout(WINDOW - 1)) == 0.0          # before the first full window
 
 
+class _Unfit(_FixedAdapter):
+    """A col logit of NaN, or maps of the wrong size: what ``call_adapter`` must stop at every step."""
+
+    def __init__(self, *, col_logit: float = 3.0, map_size: int = IMAGE) -> None:
+        super().__init__(col_logit, slice(0, 10))
+        self.map_size = map_size
+
+    def forward(self, frames: torch.Tensor) -> AdapterOutput:
+        out = super().forward(frames)
+        return AdapterOutput(col_logit=out.col_logit, joint_logits=out.joint_logits,
+                             map_logits=out.map_logits[..., : self.map_size, : self.map_size])
+
+
+@pytest.mark.parametrize(("adapter", "message"), [
+    (_Unfit(col_logit=float("nan")), r"col_logit contains non-finite values \(NaN or inf\)"),
+    (_Unfit(map_size=IMAGE // 2), rf"map_logits has shape \[1, 1, 5, {IMAGE // 2}, {IMAGE // 2}\], "
+                                  rf"expected \[1, 1, 5, {IMAGE}, {IMAGE}\]"),
+])
+def test_model_controller_checks_every_output(adapter, message):
+    controller = ModelController(adapter, frames=_black, delta_rad=0.1, threshold=0.5)
+    with pytest.raises(BenchmarkError, match=f"^adapter '_Unfit': {message}$"):
+        controller.turn(_FakeRollout(WINDOW))
+
+
 def test_model_controller_keeps_the_peak_probability():
     controller = ModelController(_FixedAdapter(3.0, slice(0, 10)), frames=_black, delta_rad=0.1, threshold=0.5)
     controller.turn(_FakeRollout(WINDOW - 1))                 # no full window yet: nothing predicted

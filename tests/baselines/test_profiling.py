@@ -47,3 +47,23 @@ def test_fused_attention_flops_are_counted():
         counts.append(forward_flops(model.eval(), random_batch(model, batch_size=1, image_size=16,
                                                               device=torch.device("cpu"))))
     assert counts[0] == counts[1] > 0
+
+
+class _WrongShape(torch.nn.Module):
+    """Returns a col logit per view instead of per window."""
+
+    NAME = "wrong_shape"
+    views, modality, predicts_map = ("pelvis", "head"), "rgb", False
+
+    def forward(self, frames):
+        from benchmark.contract import AdapterOutput
+
+        b = frames.shape[0]
+        return AdapterOutput(col_logit=torch.zeros(b, 2), joint_logits=torch.zeros(b, 10))
+
+
+def test_profile_checks_the_output_before_timing():
+    from benchmark.profiling import forward_flops
+
+    with pytest.raises(BenchmarkError, match=r"^adapter 'wrong_shape': col_logit has shape \[1, 2\], expected \[1\]$"):
+        forward_flops(_WrongShape(), torch.zeros(1, 2, 5, 3, 8, 8))

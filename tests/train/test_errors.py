@@ -45,6 +45,24 @@ def test_non_finite_loss_names_the_adapter():
         module._step(batch, "train")
 
 
+def test_an_untrained_adapter_is_checked_in_evaluation(tmp_path, capsys, tiny_data_root, monkeypatch):
+    """The prior never trains, so evaluation is the first call of its forward: a NaN there is one line."""
+    from baselines.prior import Prior
+
+    forward = Prior.forward
+
+    def nan_forward(self: Prior, frames: torch.Tensor) -> AdapterOutput:
+        out = forward(self, frames)
+        return AdapterOutput(col_logit=out.col_logit * float("nan"), joint_logits=out.joint_logits,
+                             map_logits=out.map_logits)
+
+    monkeypatch.setattr(Prior, "forward", nan_forward)
+    monkeypatch.setattr("benchmark.eval.evaluate.tqdm", lambda batches, **_: batches)  # stderr: the error line only
+    _fails(capsys, ["run", "model=prior", "data=synth_tiny", "protocol=smoke", f"paths.data={tiny_data_root}",
+                    f"paths.runs={tmp_path}", "bootstrap.replicates=20"],
+           "adapter 'prior': col_logit contains non-finite values (NaN or inf)")
+
+
 def test_checkpoint_missing_and_corrupt(tmp_path):
     with pytest.raises(BenchmarkError, match="no checkpoint at .*nowhere.*model.pt"):
         load_model(tmp_path / "nowhere")

@@ -77,6 +77,19 @@ def test_predict_writes_overlay_and_parquet(models, tmp_path):
     assert not list((tmp_path / "out").glob(".*"))  # no partial file left behind
 
 
+def test_a_nan_output_is_one_line_naming_the_adapter(tmp_path):
+    from benchmark.eval.checkpoint import load_model
+
+    path = _checkpoint(tmp_path)
+    adapter, ckpt = load_model(path)
+    with torch.no_grad():
+        adapter.head[-1].bias.fill_(float("nan"))  # col and joint logits become NaN
+    save_model(path, adapter=adapter, model_cfg=ckpt["model"], image_size=IMAGE, meta={})
+    video = _write(tmp_path / "walk.mp4", _colour_frames(45))
+    with pytest.raises(BenchmarkError, match="^adapter 'copilot_3d_st': col_logit contains non-finite values"):
+        predict_videos(path, video, tmp_path / "out")
+
+
 def test_model_without_maps_works_and_stride_is_honoured(models, tmp_path):
     video = _write(tmp_path / "clip.avi", _colour_frames(35), fourcc="MJPG")
     report = predict_videos(models["nomap"], video, tmp_path / "out", stride_frames=1)
