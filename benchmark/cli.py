@@ -13,6 +13,7 @@ from pathlib import Path
 
 from benchmark.conf import option_names
 from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.memory import retain_freed_memory
 from benchmark.validation import GROUPS, check_overrides, check_settings
 
 #: Launchers (benchmark/conf/hydra/launcher/) whose plugin is an optional extra: name -> (module, extra).
@@ -300,6 +301,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     def _app(cfg) -> None:
         try:
             check_settings(cfg, command)
+            retain_freed_memory()  # large evaluation batches stop page-faulting (benchmark.memory)
             COMMANDS[command](cfg)
         except BenchmarkError as exc:
             _fail(str(exc))

@@ -44,7 +44,9 @@ def _check_tensor(value: object, *, adapter_name: str, field: str, shape: tuple[
         raise BenchmarkError(f"{where} has shape {list(value.shape)}, expected {list(shape)}")
     if not value.is_floating_point():
         raise BenchmarkError(f"{where} has dtype {value.dtype}, expected a floating dtype")
-    if not bool(torch.isfinite(value).all()):
+    # A finite sum means every value is finite (NaN and inf propagate into it), and costs no
+    # [B, ...] mask: only a non-finite sum (a NaN, or large finite values overflowing) needs the mask.
+    if not (bool(torch.isfinite(value.sum())) or bool(torch.isfinite(value).all())):
         raise BenchmarkError(f"{where} contains non-finite values (NaN or inf)")
 
 

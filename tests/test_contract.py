@@ -20,6 +20,12 @@ def test_valid_outputs_pass():
     validate_output(good(False), expects_map=False, **ARGS)
 
 
+def test_large_finite_values_whose_sum_overflows_pass():
+    out = good()
+    out.map_logits = torch.full((B, V, T, S, S), 3e38)  # the sum is inf; every value is finite
+    validate_output(out, expects_map=True, **ARGS)
+
+
 def test_not_an_adapter_output():
     with pytest.raises(BenchmarkError, match="'mine'.*must return AdapterOutput, got dict"):
         validate_output({"col_logit": 1}, expects_map=False, **ARGS)

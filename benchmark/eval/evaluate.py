@@ -73,7 +73,7 @@ def artifact_hashes(eval_dir: Path) -> dict[str, dict[str, str]]:
     return {k: {"file": f, "sha256": sha256_file(eval_dir / f)} for k, f in files.items() if (eval_dir / f).is_file()}
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, maps_path: Path | None,
             desc: str = "evaluate") -> tuple[pd.DataFrame, Any]:
     """Run the adapter over a loader; returns predictions and the per-window KL terms.
@@ -103,7 +103,8 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
         col_prob[offset:offset + b] = torch.sigmoid(out.col_logit.float()).numpy()
         joint_prob[offset:offset + b] = torch.sigmoid(out.joint_logits.float()).numpy()
         if out.map_logits is not None:
-            prob = map_probs(out.map_logits).numpy()
+            probs = map_probs(out.map_logits)
+            prob = probs.numpy()
             terms = kl_terms(batch["map"].numpy(), prob, batch["map_valid"].numpy())
             kl_sum[offset:offset + b] = terms.sum
             kl_count[offset:offset + b] = terms.count
@@ -111,7 +112,9 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
             if maps_path is not None:
                 if maps is None:
                     maps = np.lib.format.open_memmap(maps_path, mode="w+", dtype=np.float16, shape=(n, *prob.shape[1:]))
-                maps[offset:offset + b] = prob.astype(np.float16)
+                # torch's float16 cast gives numpy's bits for every non-NaN float32 (checked exhaustively,
+                # docs/protocol.md) at a fraction of the time: numpy's is slow on subnormal probabilities.
+                maps[offset:offset + b] = probs.half().numpy()
         offset += b
     if maps is not None:
         maps.flush()

@@ -53,7 +53,8 @@ def kl_terms(target: np.ndarray, pred: np.ndarray, valid: np.ndarray) -> KLTerms
         raise BenchmarkError(f"heatmap valid mask must be {target.shape[:3]} ([N, V, T]); got {valid.shape}")
     # Only counted maps are scored (most windows are negative and have none): the same sums,
     # computed on a fraction of the pixels.
-    counted = valid.astype(bool) & (target.sum(axis=(3, 4), dtype=np.float64) > 0)
+    counted = valid.astype(bool)  # a copy; then only valid maps' targets are summed
+    counted[counted] = target[counted].sum(axis=(1, 2), dtype=np.float64) > 0
     per_map = np.zeros(counted.shape, dtype=np.float64)
     per_map_uniform = np.zeros(counted.shape, dtype=np.float64)
     if counted.any():
