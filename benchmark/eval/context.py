@@ -10,7 +10,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark.constants import SPLIT_TEST_SUBSET
-from benchmark.errors import unknown_name
+from benchmark.errors import BenchmarkError, unknown_name
 
 
 def model_config(cfg: DictConfig) -> dict[str, Any]:
@@ -48,6 +48,10 @@ def prepare_data(cfg: DictConfig) -> DataContext:
     from benchmark.data.splits import check_split_matches, split_for_dataset
 
     root = resolve_data_root(cfg.paths.data)
+    generator = cfg.data.get("generator")
+    if generator is not None and generator.get("image_size") is not None:   # before generating anything
+        size = int(generator.image_size)
+        check_image_size(cfg, (size, size), source="generates")
     if cfg.data.get("kind") == "native":       # imported: never generated, carries its own split
         folder = root / str(cfg.data.name)
     else:
@@ -55,9 +59,30 @@ def prepare_data(cfg: DictConfig) -> DataContext:
                                 generator=OmegaConf.to_container(cfg.data.generator, resolve=True)
                                 if cfg.data.get("generator") is not None else None)
     dataset = open_dataset(folder)
+    check_image_size(cfg, tuple(dataset.image_size), source="has")
     split = split_for_dataset(dataset)
     check_split_matches(split, dataset)
     return DataContext(dataset=dataset, split=split)
+
+
+def check_image_size(cfg: DictConfig, size: tuple[int, int], *, source: str) -> None:
+    """The adapters are built at ``protocol.image_size``; a dataset of another size would fail only at the
+    first batch (after generation), with a shape error that does not say which setting to change."""
+    from benchmark.conf import compose_option, option_names
+
+    protocol = cfg.get("protocol")
+    if protocol is None:          # a command that loads its adapter from a checkpoint (avoid)
+        return
+    wanted = int(protocol.image_size)
+    if tuple(size) == (wanted, wanted):
+        return
+    height, width = size
+    fitting = [name for name in option_names("protocol")
+               if (int(compose_option("protocol", name)["image_size"]),) * 2 == (height, width)]
+    raise BenchmarkError(
+        f"protocol {protocol.name!r} trains at {wanted}x{wanted} px, but dataset {cfg.data.name!r} {source} "
+        f"{height}x{width} px images; protocols at that size: {', '.join(fitting) or 'none'} "
+        f"(or use a dataset made at {wanted} px)")
 
 
 def build_adapter_for(cfg: DictConfig) -> torch.nn.Module:

@@ -91,3 +91,15 @@ def test_training_made_under_another_protocol_is_not_reused(tmp_path, capsys, ti
     capsys.readouterr()
     _fails(capsys, [*common, "split=unseen_scenes", "protocol.optimizer.lr=0.002"],
            "was made with other settings: protocol.optimizer.lr (0.001 there, 0.002 now)")
+
+
+def test_dataset_image_size_must_match_the_protocol(tmp_path, capsys, tiny_data_root):
+    """Refused before training (and before generating): the adapters are built at protocol.image_size."""
+    common = ["run", "model=copilot_3d_st", "model.views=root", "data=synth_tiny", "protocol=smoke",
+              f"paths.data={tiny_data_root}", f"paths.runs={tmp_path}", "split=unseen_motions"]
+    _fails(capsys, [*common, "protocol.image_size=32"],
+           "protocol 'smoke' trains at 32x32 px, but dataset 'synth_tiny' generates 64x64 px images; "
+           "protocols at that size: cpu, smoke (or use a dataset made at 32 px)")
+    _fails(capsys, [*common, "data.generator.image_size=48"],
+           "dataset 'synth_tiny' generates 48x48 px images; protocols at that size: none")
+    assert not list(tmp_path.rglob("model.pt")) and not list(tmp_path.rglob("*.ckpt"))
