@@ -340,13 +340,18 @@ class TransformerAdapter(nn.Module):
         x = rearrange(x, "(b v t) d gh gw -> b v t (gh gw) d", b=b, v=nv, t=nt)
         return x + self.pos_space + self.pos_time[:, None] + self.pos_view[:, None, None]
 
-    def forward(self, frames: Tensor) -> AdapterOutput:
-        check_frames(frames, adapter=self.NAME, views=len(self.views), channels=CHANNELS[self.modality],
-                     image_size=self.image_size)
+    def features(self, frames: Tensor) -> Tensor:
+        """The backbone's normalised output tokens ``[B, V, T, N, D]``: what both branches read (and what
+        scripts/distill_probe.py pretrains)."""
         x = self.embed(standardize(frames, self.modality) if self.cfg.input_norm else frames)
         for block in self.blocks:
             x = block(x)
-        x = self.norm(x)
+        return self.norm(x)
+
+    def forward(self, frames: Tensor) -> AdapterOutput:
+        check_frames(frames, adapter=self.NAME, views=len(self.views), channels=CHANNELS[self.modality],
+                     image_size=self.image_size)
+        x = self.features(frames)
         pooled = x.mean(dim=(2, 3)).flatten(1) if self.LATE_FUSION else x.mean(dim=(1, 2, 3))
         map_logits = None
         if self.map_head is not None:

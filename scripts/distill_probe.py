@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -32,72 +33,77 @@ from sklearn.metrics import roc_auc_score  # noqa: E402
 from torch.utils.data import DataLoader, RandomSampler  # noqa: E402
 
 from baselines.common import standardize  # noqa: E402
+from benchmark.conf import compose_option  # noqa: E402
 from benchmark.data.format import open_dataset  # noqa: E402
 from benchmark.data.loader import WindowDataset  # noqa: E402
 from benchmark.data.splits import split_for_dataset  # noqa: E402
 from benchmark.registry import build_adapter  # noqa: E402
 from benchmark.train.losses import LossWeights, collision_loss  # noqa: E402
-from benchmark.train.module import parameter_groups  # noqa: E402
+from benchmark.train.module import parameter_groups, warmup_cosine  # noqa: E402
 
-#: protocol=cpu (benchmark/conf/protocol/cpu.yaml): 6 epochs x 100 batches of 8, AdamW 1e-3, wd 0.05,
-#: 5 % warm-up then cosine, col term x 5.
-STEPS, BATCH, LR, WD, WARMUP = 600, 8, 1e-3, 0.05, 0.05
-WEIGHTS = LossWeights(col=5.0, joint=1.0, map=1.0)
 ARMS = ("scratch", "depth_pretrained")
 
 
-def schedule(step: int, total: int) -> float:
-    warm = int(WARMUP * total)
-    return (step + 1) / warm if step < warm else 0.5 * (1 + math.cos(math.pi * (step - warm) / max(total - warm, 1)))
+@dataclass(frozen=True)
+class Recipe:
+    """The settings of ``protocol=cpu`` that both arms share, read from the shipped config."""
+
+    steps: int
+    batch: int
+    lr: float
+    weight_decay: float
+    warmup_fraction: float
+    weights: LossWeights
+
+    @classmethod
+    def cpu(cls) -> Recipe:
+        p = compose_option("protocol", "cpu")
+        return cls(steps=int(p["max_epochs"]) * int(p["limit_train_batches"]), batch=int(p["batch_size"]),
+                   lr=float(p["optimizer"]["lr"]), weight_decay=float(p["optimizer"]["weight_decay"]),
+                   warmup_fraction=float(p["scheduler"]["warmup_fraction"]), weights=LossWeights(**p["loss_weights"]))
+
+    def optimizer(self, params: Any, steps: int) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LambdaLR]:
+        """AdamW with the protocol's warm-up + cosine schedule over ``steps``."""
+        opt = torch.optim.AdamW(params, lr=self.lr)
+        warmup = min(int(self.warmup_fraction * steps), steps - 1)
+        return opt, torch.optim.lr_scheduler.LambdaLR(opt, lambda step: warmup_cosine(step, warmup, steps))
+
+    def sampler(self, n: int, steps: int, seed: int) -> RandomSampler:
+        return RandomSampler(range(n), replacement=True, num_samples=steps * self.batch,
+                             generator=torch.Generator().manual_seed(seed))
 
 
-def batches(dataset: WindowDataset, steps: int, seed: int) -> DataLoader:
-    sampler = RandomSampler(dataset, replacement=True, num_samples=steps * BATCH,
-                            generator=torch.Generator().manual_seed(seed))
-    return DataLoader(dataset, batch_size=BATCH, sampler=sampler)
+def step(opt: torch.optim.Optimizer, scheduler: torch.optim.lr_scheduler.LambdaLR, loss: torch.Tensor) -> None:
+    opt.zero_grad()
+    loss.backward()
+    opt.step()
+    scheduler.step()
 
 
-def tokens(adapter: torch.nn.Module, frames: torch.Tensor) -> torch.Tensor:
-    """The backbone's output tokens ``[B, V, T, N, D]`` (the adapter's forward up to pooling)."""
-    x = adapter.embed(standardize(frames, adapter.modality))
-    for block in adapter.blocks:
-        x = block(x)
-    return adapter.norm(x)
-
-
-def pretrain(adapter: torch.nn.Module, rgb: WindowDataset, depth: WindowDataset, steps: int, seed: int) -> float:
+def pretrain(adapter: torch.nn.Module, rgb: WindowDataset, depth: WindowDataset, recipe: Recipe, steps: int,
+             seed: int) -> float:
     """Regress each patch's mean standardised depth from its token; returns the last 50 steps' MSE."""
     readout = torch.nn.Linear(adapter.cfg.dim, 1)
-    params = [*adapter.parameters(), *readout.parameters()]
-    opt = torch.optim.AdamW(params, lr=LR, weight_decay=WD)
-    p = adapter.cfg.patch
+    params = parameter_groups(torch.nn.ModuleList([adapter, readout]), weight_decay=recipe.weight_decay, decay_all=True)
+    opt, scheduler = recipe.optimizer(params, steps)
     losses = []
-    for step, idx in enumerate(DataLoader(range(len(rgb)), batch_size=BATCH, sampler=RandomSampler(
-            range(len(rgb)), replacement=True, num_samples=steps * BATCH, generator=torch.Generator().manual_seed(seed)))):
+    for idx in DataLoader(range(len(rgb)), batch_size=recipe.batch, sampler=recipe.sampler(len(rgb), steps, seed)):
         frames = torch.stack([rgb.frames(int(i)) for i in idx])
         target = standardize(torch.stack([depth.frames(int(i)) for i in idx]), "depth")
-        target = rearrange(F.avg_pool2d(target.flatten(0, 2), p), "(b v t) 1 gh gw -> b v t (gh gw) 1",
-                           b=len(idx), v=frames.shape[1])
-        for group in opt.param_groups:
-            group["lr"] = LR * schedule(step, steps)
-        loss = F.mse_loss(readout(tokens(adapter, frames)), target)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+        target = rearrange(F.avg_pool2d(target.flatten(0, 2), adapter.cfg.patch),
+                           "(b v t) 1 gh gw -> b v t (gh gw) 1", b=len(idx), v=frames.shape[1])
+        loss = F.mse_loss(readout(adapter.features(frames)), target)
+        step(opt, scheduler, loss)
         losses.append(loss.item())
     return float(np.mean(losses[-50:]))
 
 
-def finetune(adapter: torch.nn.Module, train: WindowDataset, seed: int) -> None:
-    opt = torch.optim.AdamW(parameter_groups(adapter, weight_decay=WD, decay_all=True), lr=LR)
+def finetune(adapter: torch.nn.Module, train: WindowDataset, recipe: Recipe, seed: int) -> None:
+    opt, scheduler = recipe.optimizer(parameter_groups(adapter, weight_decay=recipe.weight_decay, decay_all=True),
+                                      recipe.steps)
     adapter.train()
-    for step, batch in enumerate(batches(train, STEPS, seed)):
-        for group in opt.param_groups:
-            group["lr"] = LR * schedule(step, STEPS)
-        loss = collision_loss(adapter(batch["frames"]), batch, WEIGHTS).total
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+    for batch in DataLoader(train, batch_size=recipe.batch, sampler=recipe.sampler(len(train), recipe.steps, seed)):
+        step(opt, scheduler, collision_loss(adapter(batch["frames"]), batch, recipe.weights).total)
 
 
 @torch.no_grad()
@@ -130,15 +136,16 @@ def main() -> None:
     sets = {name: WindowDataset(dataset, split, subset, views=args.views, modality=modality)
             for name, subset, modality in (("train", "train", "rgb"), ("train_depth", "train", "depth"),
                                            ("val", "val", "rgb"))}
+    recipe = Recipe.cpu()
     report = {"model": args.model, "arms": args.arms, "views": args.views, "pretrain_steps": args.pretrain_steps, "seed": args.seed}
     for arm in args.arms:
         torch.manual_seed(args.seed)
         adapter = build_adapter(args.model, views=args.views, modality="rgb", map=True, image_size=64, size="cpu")
         started = time.perf_counter()
         if arm == "depth_pretrained":
-            report["pretrain_mse_last50"] = round(pretrain(adapter, sets["train"], sets["train_depth"],
+            report["pretrain_mse_last50"] = round(pretrain(adapter, sets["train"], sets["train_depth"], recipe,
                                                            args.pretrain_steps, args.seed), 4)
-        finetune(adapter, sets["train"], args.seed)
+        finetune(adapter, sets["train"], recipe, args.seed)
         report[arm] = {**val_auroc(adapter, sets["val"]), "wall_s": round(time.perf_counter() - started, 1)}
         print(json.dumps(report), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -117,7 +117,7 @@ class CollisionModule(L.LightningModule):
             return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "epoch"}}
         total = max(int(self.trainer.estimated_stepping_batches), 1)
         warmup = min(int(sched.get("warmup_fraction", 0.0) * total), total - 1)
-        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: _warmup_cosine(step, warmup, total))
+        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: warmup_cosine(step, warmup, total))
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
 
@@ -139,7 +139,8 @@ def parameter_groups(module: nn.Module, *, weight_decay: float, decay_all: bool 
     return [{"params": decayed, "weight_decay": weight_decay}, {"params": plain, "weight_decay": 0.0}]
 
 
-def _warmup_cosine(step: int, warmup: int, total: int) -> float:
+def warmup_cosine(step: int, warmup: int, total: int) -> float:
+    """The ``cosine`` scheduler's factor on the base lr: linear warm-up over ``warmup`` steps, then cosine to 0."""
     import math
 
     if step < warmup:
