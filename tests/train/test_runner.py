@@ -124,15 +124,21 @@ def test_result_records_its_settings(finished):
     assert settings["model"]["name"] == "copilot_4d_stv_full" and settings["model"]["size"] == "tiny"
 
 
-def test_older_result_without_settings_is_compared_through_its_config(finished, tmp_path, capsys, tiny_data_root):
-    """A result written before results recorded their settings: config.yaml beside it decides."""
+def _copy_with_result(finished, tmp_path, edit):
+    """A copy of the finished runs root whose run's result.json went through ``edit``; (root, run folder)."""
     runs, folder = finished
     copy = tmp_path / "runs"
     shutil.copytree(runs, copy)
     target = copy / folder.relative_to(runs)
     result = json.loads((target / "result.json").read_text())
-    del result["settings"]
+    edit(result)
     (target / "result.json").write_text(json.dumps(result))
+    return copy, target
+
+
+def test_older_result_without_settings_is_compared_through_its_config(finished, tmp_path, capsys, tiny_data_root):
+    """A result written before results recorded their settings: config.yaml beside it decides."""
+    copy, target = _copy_with_result(finished, tmp_path, lambda result: result.pop("settings"))
     out = _run(capsys, tiny_data_root, copy, "model=copilot_4d_stv_full", "split=unseen_scenes")
     assert any("reusing" in line for line in out)
     err = _refused(capsys, tiny_data_root, copy, "split=unseen_scenes", "protocol.batch_size=2")
@@ -143,13 +149,7 @@ def test_older_result_without_settings_is_compared_through_its_config(finished, 
 
 
 def test_finished_run_of_another_split_file_is_not_reused(finished, tmp_path, capsys, tiny_data_root):
-    runs, folder = finished
-    copy = tmp_path / "runs"
-    shutil.copytree(runs, copy)
-    target = copy / folder.relative_to(runs)
-    result = json.loads((target / "result.json").read_text())
-    result["split"]["sha256"] = "0" * 64
-    (target / "result.json").write_text(json.dumps(result))
+    copy, _ = _copy_with_result(finished, tmp_path, lambda result: result["split"].update(sha256="0" * 64))
     err = _refused(capsys, tiny_data_root, copy, "split=unseen_scenes")
     assert "split_sha256 ('0000000000000000" in err
 
