@@ -1,0 +1,89 @@
+"""The starting point of ``protocol=cpu``'s transformers: a small TimeSformer pretrained in the simulator.
+
+The paper fine-tunes every transformer from TimeSformer trained on Kinetics-600. No such weights
+exist at ``size=cpu``, and from random weights the RGB transformers learn little beyond the
+colours of their patches (docs/protocol.md, "Why a pretrained backbone"). This module pretrains
+the same kind of network — divided space-time attention (across time, then within the frame,
+TimeSformer's ``divST``) at ``size=cpu`` — on single-view clips of the *training* subset, to
+regress the depth of every patch from RGB through a linear read-out that is dropped afterwards
+(``scripts/pretrain_backbone.py`` runs it; this module holds the network and the file layout).
+It is saved in TimeSformer's own file layout, so the loader that maps the Kinetics weights onto
+every adapter (``baselines.pretrained.map_timesformer``) maps this file the same way: spatial
+attention into the joint and within-frame stages, temporal attention into across-time, a new
+view axis starting as an identity, the first layer summed over RGB for depth input.
+
+Depth is a training-time target here, never an input: the RGB models still see only RGB, but they
+start from a network that was taught geometry with the simulator's depth (the RGB-vs-depth rows
+of Table 2 compare inputs, not what pretraining knew). No val or test window is read.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from einops import rearrange
+from torch import Tensor
+
+from baselines.common import ACROSS_TIME, INPUT_STATS, WITHIN_FRAME, TransformerAdapter, standardize
+from baselines.pretrained import TIMESFORMER_INPUT
+from benchmark.constants import ROOT_VIEW
+
+#: The shipped file (``scripts/pretrain_backbone.py`` makes it) and the JSON record beside it.
+SHIPPED_BACKBONE = Path(__file__).parent / "weights" / "timesformer_divst_simdepth_cpu.pyth"
+#: The file's format tag, under the ``copilot_bench`` key next to ``model_state``.
+FORMAT = "copilot-bench TimeSformer backbone v1"
+
+
+class DividedST(TransformerAdapter):
+    """TimeSformer's divided space-time block (across time, then within the frame) on one view: the
+    pretraining network. Not a registered adapter; only its backbone is kept."""
+
+    NAME = "timesformer_divst"
+    STAGES = ((ACROSS_TIME,), (WITHIN_FRAME,))
+
+    def __init__(self, *, image_size: int, size: str, **options: Any) -> None:
+        super().__init__(views=(ROOT_VIEW,), modality="rgb", map=False, image_size=image_size, size=size, **options)
+
+
+def depth_targets(depth: Tensor, patch: int) -> Tensor:
+    """``depth [B, V, T, 1, H, W]`` in metres -> each patch's mean standardised depth ``[B, V, T, N, 1]``,
+    the token order of ``TransformerAdapter.features``."""
+    b, v = depth.shape[:2]
+    pooled = F.avg_pool2d(standardize(depth, "depth").flatten(0, 2), patch)
+    return rearrange(pooled, "(b v t) 1 gh gw -> b v t (gh gw) 1", b=b, v=v)
+
+
+def timesformer_state(model: DividedST) -> dict[str, Tensor]:
+    """The backbone under TimeSformer's tensor names, so ``map_timesformer`` reads it like a Kinetics file.
+
+    The first layer is re-expressed for TimeSformer's input normalisation (the loader rescales it
+    back to the adapter's, exactly); the single view's embedding is folded into the space embedding
+    (every pretraining token carried it); ``temporal_fc`` is the identity (our across-time stage has
+    one output projection, which the loader folds with it)."""
+    ours = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    mean, std = INPUT_STATS["rgb"]
+    mean0, std0 = (torch.tensor(v) for v in TIMESFORMER_INPUT)
+    weight = ours["patch_embed.weight"] * (std0 / std)[None, :, None, None]
+    bias = ours["patch_embed.bias"] - (weight * ((mean - mean0) / std0)[None, :, None, None]).sum(dim=(1, 2, 3))
+    dim = model.cfg.dim
+    state = {
+        "patch_embed.proj.weight": weight,
+        "patch_embed.proj.bias": bias,
+        "pos_embed": torch.cat([torch.zeros(1, dim), ours["pos_space"] + ours["pos_view"][0]])[None],
+        "time_embed": ours["pos_time"][None],
+        "norm.weight": ours["norm.weight"],
+        "norm.bias": ours["norm.bias"],
+    }
+    for i in range(model.cfg.depth):
+        blk = f"blocks.{i}"
+        for theirs, mine in (("temporal_norm1", "norms.0"), ("temporal_attn.qkv", "attns.0.qkv"),
+                             ("temporal_attn.proj", "attns.0.proj"), ("norm1", "norms.1"),
+                             ("attn.qkv", "attns.1.qkv"), ("attn.proj", "attns.1.proj"), ("norm2", "mlp_norm"),
+                             ("mlp.fc1", "mlp.0"), ("mlp.fc2", "mlp.2")):
+            for field in ("weight", "bias"):
+                state[f"{blk}.{theirs}.{field}"] = ours[f"{blk}.{mine}.{field}"]
+        state[f"{blk}.temporal_fc.weight"] = torch.eye(dim)
+        state[f"{blk}.temporal_fc.bias"] = torch.zeros(dim)
+    return state

@@ -1,0 +1,185 @@
+"""Pretrain the backbone that ``protocol=cpu``'s transformers start from (baselines/backbone.py).
+
+A divided space-time TimeSformer at ``size=cpu`` learns to regress every patch's depth from RGB on
+single-view clips of synth_small's *training* subset (no val or test window is read), then is saved
+in TimeSformer's file layout with its provenance (dataset and split hashes, recipe, git revision,
+loss curve) under the file's ``copilot_bench`` key, a JSON copy of that record and a PNG of the
+loss beside it:
+
+    .venv/bin/python scripts/pretrain_backbone.py --data data/synth_small
+
+An existing file is never overwritten (``--out`` elsewhere, or delete it first).
+"""
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import torch  # noqa: E402
+import torch.nn.functional as F  # noqa: E402
+from torch import Tensor, nn  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from baselines.backbone import FORMAT, SHIPPED_BACKBONE, DividedST, depth_targets, timesformer_state  # noqa: E402
+from benchmark.atomic import atomic_write_bytes, atomic_write_json, refuse_overwrite  # noqa: E402
+from benchmark.constants import VIEWS  # noqa: E402
+from benchmark.data.format import Dataset, open_dataset  # noqa: E402
+from benchmark.data.loader import WindowDataset  # noqa: E402
+from benchmark.data.splits import Split, split_for_dataset  # noqa: E402
+from benchmark.errors import BenchmarkError  # noqa: E402
+from benchmark.results.provenance import provenance  # noqa: E402
+from benchmark.train.module import parameter_groups, warmup_cosine  # noqa: E402
+
+#: The subset the pretext reads: the one every benchmark training already learns from.
+SUBSET = "train"
+
+
+@dataclass(frozen=True, kw_only=True)
+class PretextConfig:
+    """The pretraining recipe: AdamW with the ``cpu`` protocol's warm-up + cosine schedule."""
+
+    steps: int = 2400
+    batch: int = 16
+    lr: float = 1.0e-3
+    weight_decay: float = 0.05
+    warmup_fraction: float = 0.05
+    seed: int = 0
+    size: str = "cpu"
+    image_size: int = 64
+
+
+class ClipSampler:
+    """Random (window, view) pairs of one subset, one view of a window per clip, drawn with
+    replacement from a seeded generator, so a pretraining is reproducible."""
+
+    def __init__(self, dataset: Dataset, split: Split, subset: str, *, seed: int) -> None:
+        self.rgb = [WindowDataset(dataset, split, subset, views=[v], modality="rgb") for v in VIEWS]
+        self.depth = [WindowDataset(dataset, split, subset, views=[v], modality="depth") for v in VIEWS]
+        if not len(self.rgb[0]):
+            raise BenchmarkError(f"subset {subset!r} of {dataset.path} has no windows to pretrain on")
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def __len__(self) -> int:
+        return len(self.rgb[0])
+
+    def batch(self, size: int) -> tuple[Tensor, Tensor]:
+        """``(rgb [B, 1, T, 3, H, W], depth [B, 1, T, 1, H, W])``."""
+        windows = torch.randint(len(self), (size,), generator=self.generator).tolist()
+        views = torch.randint(len(VIEWS), (size,), generator=self.generator).tolist()
+        rgb = torch.stack([self.rgb[v].frames(i) for i, v in zip(windows, views)])
+        depth = torch.stack([self.depth[v].frames(i) for i, v in zip(windows, views)])
+        return rgb, depth
+
+
+def pretrain(sampler: ClipSampler, cfg: PretextConfig, *, progress: bool = True) -> tuple[DividedST, list[float]]:
+    """Train a ``DividedST`` to regress patch depth from RGB; returns it and every step's loss."""
+    torch.manual_seed(cfg.seed)
+    model = DividedST(image_size=cfg.image_size, size=cfg.size)
+    readout = nn.Linear(model.cfg.dim, 1)
+    params = parameter_groups(nn.ModuleList([model, readout]), weight_decay=cfg.weight_decay, decay_all=True)
+    opt = torch.optim.AdamW(params, lr=cfg.lr)
+    warmup = min(int(cfg.warmup_fraction * cfg.steps), cfg.steps - 1)
+    schedule = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, warmup, cfg.steps))
+    model.train()
+    losses: list[float] = []
+    bar = tqdm(range(cfg.steps), desc="pretrain", unit="step", disable=not progress)
+    for step in bar:
+        rgb, depth = sampler.batch(cfg.batch)
+        loss = F.mse_loss(readout(model.features(rgb)), depth_targets(depth, model.cfg.patch))
+        if not math.isfinite(loss.item()):
+            raise BenchmarkError(f"pretraining diverged at step {step}: loss {loss.item()}; try a lower --lr than {cfg.lr}")
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        schedule.step()
+        losses.append(loss.item())
+        if step % 50 == 0:
+            bar.set_postfix(mse=f"{sum(losses[-50:]) / len(losses[-50:]):.3f}")
+    return model, losses
+
+
+def curve(losses: list[float], every: int = 50) -> list[float]:
+    """The mean loss of each run of ``every`` steps (what the record and the PNG keep)."""
+    return [round(sum(chunk) / len(chunk), 5) for chunk in (losses[i:i + every] for i in range(0, len(losses), every))]
+
+
+def plot(points: list[float], every: int, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
+    ax.plot([every * (i + 0.5) for i in range(len(points))], points)
+    ax.set(xlabel="step", ylabel=f"depth MSE (mean of {every} steps)", title=title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def save(path: Path, model: DividedST, record: dict[str, Any]) -> None:
+    """``{"model_state": {"model.<name>": tensor}, "copilot_bench": record}``: TimeSformer's ``.pyth``
+    layout, which ``torch.load(weights_only=True)`` reads whole."""
+    buffer = io.BytesIO()
+    state = {f"model.{k}": v.contiguous() for k, v in timesformer_state(model).items()}
+    torch.save({"model_state": state, "copilot_bench": record}, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    defaults = PretextConfig()
+    parser.add_argument("--data", type=Path, default=Path("data/synth_small"))
+    parser.add_argument("--steps", type=int, default=defaults.steps)
+    parser.add_argument("--batch", type=int, default=defaults.batch)
+    parser.add_argument("--lr", type=float, default=defaults.lr)
+    parser.add_argument("--seed", type=int, default=defaults.seed)
+    parser.add_argument("--out", type=Path, default=SHIPPED_BACKBONE, help="the .pyth to write (never overwritten)")
+    args = parser.parse_args()
+    for name in ("steps", "batch"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be at least 1, got {getattr(args, name)}")
+    if not args.lr > 0:
+        parser.error(f"--lr must be > 0, got {args.lr}")
+    try:
+        refuse_overwrite(args.out, hint="pass --out elsewhere or delete it first")
+        dataset = open_dataset(args.data)
+        split = split_for_dataset(dataset)
+        cfg = PretextConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed)
+        sampler = ClipSampler(dataset, split, SUBSET, seed=cfg.seed)
+    except BenchmarkError as exc:
+        parser.exit(2, f"error: {exc}\n")
+    started = time.perf_counter()
+    model, losses = pretrain(sampler, cfg)
+    every = 50
+    record = {
+        "format": FORMAT, "pretext": "per-patch mean standardised depth from RGB, MSE, linear read-out dropped",
+        "recipe": asdict(cfg), "size_options": asdict(model.cfg),
+        "data": {"dataset": dataset.name, "dataset_sha256": dataset.dataset_sha256, "split_sha256": split.sha256,
+                 "subset": SUBSET, "windows": len(sampler), "views": list(VIEWS)},
+        "loss_every": every, "loss_curve": curve(losses, every), "final_mse": curve(losses[-every:], every)[0],
+        "wall_s": round(time.perf_counter() - started, 1), "provenance": provenance(),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    save(args.out, model, record)
+    atomic_write_json(args.out.with_suffix(".json"), record)
+    plot(record["loss_curve"], every, args.out.with_suffix(".png"),
+         f"{args.out.stem}: {cfg.steps} steps x {cfg.batch} clips")
+    print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.2f} MB), final depth MSE {record['final_mse']}, "
+          f"{record['wall_s']} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
