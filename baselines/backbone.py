@@ -18,7 +18,6 @@ of Table 2 compare inputs, not what pretraining knew). No val or test window is 
 """
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -30,8 +29,8 @@ from baselines.common import ACROSS_TIME, INPUT_STATS, WITHIN_FRAME, Transformer
 from baselines.pretrained import TIMESFORMER_INPUT
 from benchmark.constants import ROOT_VIEW
 
-#: The shipped file (``scripts/pretrain_backbone.py`` makes it) and the JSON record beside it.
-SHIPPED_BACKBONE = Path(__file__).parent / "weights" / "timesformer_divst_simdepth_cpu.pyth"
+#: The shipped file (``scripts/pretrain_backbone.py`` makes it, with a JSON record and a PNG beside it).
+SHIPPED_BACKBONE = TransformerAdapter.SHIPPED_INIT
 #: The file's format tag, under the ``copilot_bench`` key next to ``model_state``.
 FORMAT = "copilot-bench TimeSformer backbone v1"
 

@@ -267,6 +267,9 @@ class TransformerAdapter(nn.Module):
         url="https://www.dropbox.com/s/4h2qt41m2z3aqrb/TimeSformer_divST_8x32_224_K600.pyth?dl=0",
         what="TimeSformer trained on Kinetics-600, from the model zoo of github.com/facebookresearch/TimeSformer",
     )
+    #: Where ``protocol=cpu`` (``pretrained: shipped``) starts: a size=cpu TimeSformer pretrained in the
+    #: simulator to see depth in RGB (baselines/backbone.py, made by scripts/pretrain_backbone.py).
+    SHIPPED_INIT: ClassVar[Path] = Path(__file__).parent / "weights" / "timesformer_divst_simdepth_cpu.pyth"
 
     def __init__(
         self, *, views: tuple[str, ...], modality: str, map: bool, image_size: int, size: str, **options: Any

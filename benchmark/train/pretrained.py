@@ -2,9 +2,12 @@
 
 It is resolved (and hashed) when the run folder is named, before any data is prepared, so a
 missing or unusable file fails at once; the folder name carries the file's sha256 prefix and
-``train.json`` / ``result.json`` record its path, sha256 and what was loaded. A protocol with
-``pretrained: true`` (``paper``) fine-tunes: a trainable adapter without ``model.init`` then
-starts from its standard file (``INIT_FILE``) in ``paths.pretrained``.
+``train.json`` / ``result.json`` record its path, sha256 and what was loaded. A protocol's
+``pretrained`` says where a trainable adapter without ``model.init`` starts: ``false``, from its
+own random initialisation; ``true`` (``paper``), from its standard public file (``INIT_FILE``) in
+``paths.pretrained``; ``shipped`` (``cpu``), from the weights the adapter ships
+(``SHIPPED_INIT``, the simulator-pretrained backbone of baselines/backbone.py), or from random
+weights where it ships none.
 """
 from __future__ import annotations
 
@@ -19,11 +22,15 @@ from omegaconf import DictConfig
 from benchmark.atomic import sha256_file
 from benchmark.errors import BenchmarkError
 
+#: A protocol's ``pretrained``: random weights, the adapter's public file, or the weights it ships.
+PRETRAINED_MODES: tuple[object, ...] = (False, True, "shipped")
 
 @dataclass(frozen=True, kw_only=True)
 class InitFile:
     path: Path
     sha256: str
+    #: Chosen by ``pretrained: shipped`` (not named by the user): a file that does not fit says how to opt out.
+    shipped: bool = False
 
     @property
     def key(self) -> str:
@@ -50,6 +57,10 @@ def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_d
     factory, label = factory_for(model)
     explicit = model.get("init")
     trainable = bool(getattr(factory, "trainable", True))
+    mode = protocol.get("pretrained", False)
+    if mode not in PRETRAINED_MODES:
+        raise BenchmarkError(f"protocol {protocol.name!r}: pretrained={mode!r} is not one of "
+                             f"{', '.join(map(repr, PRETRAINED_MODES))} (docs/protocol.md)")
     if explicit:
         if not trainable:
             raise BenchmarkError(f"adapter {label!r} is not trained (it counts the training labels), so it takes no "
@@ -60,7 +71,17 @@ def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_d
         path = Path(str(explicit)).expanduser()
         if not path.is_file():
             raise BenchmarkError(f"model.init={explicit!r}: no such file")
-    elif protocol.get("pretrained", False) and trainable:
+    elif mode == "shipped" and trainable:
+        shipped = getattr(factory, "SHIPPED_INIT", None)
+        if shipped is None:
+            return None
+        path = Path(shipped)
+        if not path.is_file():
+            raise BenchmarkError(
+                f"protocol {protocol.name!r} starts {label} from the weights it ships, {path}, which is missing "
+                "(scripts/pretrain_backbone.py makes it); protocol.pretrained=false trains from random weights")
+        return InitFile(path=path.absolute(), sha256=file_sha256(path), shipped=True)
+    elif mode is True and trainable:
         standard = getattr(factory, "INIT_FILE", None)
         if standard is None or not callable(getattr(factory, "load_init", None)):
             raise BenchmarkError(f"protocol {protocol.name!r} fine-tunes from pretrained weights, but adapter "
@@ -85,7 +106,13 @@ def init_for(cfg: DictConfig, model: Mapping[str, Any]) -> InitFile | None:
 def load_init(adapter: Any, init: InitFile, *, verbose: bool) -> dict[str, Any]:
     """Load ``init`` into a freshly built adapter (after its own initialisation, before the first
     step); prints the loader's summary and returns what ``train.json`` records."""
-    report = adapter.load_init(init.path)
+    try:
+        report = adapter.load_init(init.path)
+    except BenchmarkError as exc:
+        if not init.shipped:
+            raise
+        raise BenchmarkError(f"{exc} (the protocol's pretrained=shipped starts from this file, made for the "
+                             "shipped size and options; protocol.pretrained=false trains from random weights)") from None
     if verbose:
         print(report.summary(), flush=True)
     return {"path": str(init.path), "sha256": init.sha256, **report.to_record()}

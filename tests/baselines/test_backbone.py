@@ -1,0 +1,105 @@
+"""The simulator-pretrained backbone (baselines/backbone.py) and ``pretrained: shipped`` (protocol=cpu)."""
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from baselines.backbone import FORMAT, SHIPPED_BACKBONE, DividedST, depth_targets, timesformer_state
+from baselines.common import INPUT_STATS, TransformerAdapter
+from baselines.pretrained import map_timesformer
+from benchmark.conf import compose_option
+from benchmark.constants import NUM_FRAMES
+from benchmark.data.splits import load_split
+from benchmark.errors import BenchmarkError
+from benchmark.registry import build_adapter
+from benchmark.train.pretrained import InitFile, file_sha256, load_init, resolve_init
+
+SHIPPED = OmegaConf.create({"name": "cpu", "pretrained": "shipped"})
+TRANSFORMERS = ("copilot_3d_st", "copilot_4d_stv_full", "copilot_4d_stv_div")
+
+
+def model_cfg(name: str, *, size: str = "cpu", **kw) -> dict:
+    return {"name": name, "views": "all", "modality": "rgb", "map": True, "size": size, "options": {}, **kw}
+
+
+def test_the_exported_file_is_the_pretrained_network_under_timesformer_names():
+    """Export, then load through the Kinetics loader into a fresh network: the same function (the
+    single view's embedding was folded into the space embedding, so the new one is zeroed here)."""
+    torch.manual_seed(0)
+    trained = DividedST(image_size=32, size="tiny")
+    with torch.no_grad():
+        for p in trained.parameters():
+            p.add_(torch.randn_like(p) * 0.1)
+    state = timesformer_state(trained)
+    assert state["pos_embed"].shape == (1, 1 + 16, 16) and state["time_embed"].shape == (1, NUM_FRAMES, 16)
+    fresh = DividedST(image_size=32, size="tiny")
+    report = map_timesformer(fresh, state, prefix="", source="export")
+    assert report.unused == [] and report.zeroed == []
+    with torch.no_grad():
+        fresh.pos_view.zero_()
+    frames = torch.rand(2, 1, NUM_FRAMES, 3, 32, 32)
+    torch.testing.assert_close(fresh.features(frames), trained.features(frames), rtol=1e-4, atol=1e-5)
+
+
+def test_depth_targets_are_patch_means_of_standardised_depth():
+    depth = torch.zeros(1, 1, NUM_FRAMES, 1, 16, 16)
+    depth[..., :8, :8] = 2.0      # patch 0 (top left) of every frame
+    depth[..., 8:, 8:] = 4.0      # patch 3 (bottom right)
+    target = depth_targets(depth, 8)
+    mean, std = INPUT_STATS["depth"]
+    assert target.shape == (1, 1, NUM_FRAMES, 4, 1)
+    expected = torch.tensor([(2.0 - mean) / std, -mean / std, -mean / std, (4.0 - mean) / std])
+    torch.testing.assert_close(target[0, 0, 2, :, 0], expected)
+
+
+def test_the_shipped_backbone_was_pretrained_on_the_committed_training_subset():
+    record = torch.load(SHIPPED_BACKBONE, map_location="cpu", weights_only=True)["copilot_bench"]
+    assert record["format"] == FORMAT and record["data"]["subset"] == "train"
+    split = load_split("synth_small")
+    assert record["data"]["split_sha256"] == split.sha256
+    assert record["data"]["windows"] > 0 and record["final_mse"] < record["loss_curve"][0]
+    side = json.loads(SHIPPED_BACKBONE.with_suffix(".json").read_text())
+    assert side["final_mse"] == record["final_mse"] and side["recipe"] == record["recipe"]
+
+
+@pytest.mark.parametrize("name", TRANSFORMERS)
+@pytest.mark.parametrize("modality", ["rgb", "depth"])
+def test_protocol_cpu_starts_every_transformer_from_the_shipped_backbone(name, modality):
+    assert compose_option("protocol", "cpu")["pretrained"] == "shipped"
+    init = resolve_init(model_cfg(name, modality=modality), SHIPPED, pretrained_dir="nowhere")
+    assert init == InitFile(path=SHIPPED_BACKBONE.absolute(), sha256=file_sha256(SHIPPED_BACKBONE), shipped=True)
+    adapter = build_adapter(name, views="all", modality=modality, map=True, image_size=64, size="cpu")
+    record = load_init(adapter, init, verbose=False)
+    assert record["loaded"] >= 30 and all(n.startswith(("pos_view", "head.", "map_head.")) for n in record["new"])
+
+
+def test_adapters_without_shipped_weights_start_from_random_weights():
+    assert resolve_init(model_cfg("time2col", views="root"), SHIPPED, pretrained_dir="nowhere") is None
+    assert resolve_init(model_cfg("prior"), SHIPPED, pretrained_dir="nowhere") is None
+
+
+def test_a_bad_pretrained_mode_names_the_valid_ones():
+    with pytest.raises(BenchmarkError, match=re.escape("protocol 'cpu': pretrained='kinetics' is not one of "
+                                                       "False, True, 'shipped'")):
+        resolve_init(model_cfg("copilot_3d_st"), OmegaConf.create({"name": "cpu", "pretrained": "kinetics"}),
+                     pretrained_dir="nowhere")
+
+
+def test_a_missing_shipped_file_says_what_makes_it(monkeypatch, tmp_path):
+    monkeypatch.setattr(TransformerAdapter, "SHIPPED_INIT", tmp_path / "gone.pyth")
+    with pytest.raises(BenchmarkError, match=r"starts copilot_3d_st from the weights it ships, .*gone.pyth, which is "
+                                             r"missing \(scripts/pretrain_backbone.py makes it\); "
+                                             r"protocol.pretrained=false"):
+        resolve_init(model_cfg("copilot_3d_st"), SHIPPED, pretrained_dir="nowhere")
+
+
+def test_shipped_weights_that_do_not_fit_the_options_say_how_to_opt_out():
+    init = resolve_init(model_cfg("copilot_3d_st"), SHIPPED, pretrained_dir="nowhere")
+    adapter = build_adapter("copilot_3d_st", views="root", modality="rgb", map=True, image_size=64, size="cpu", dim=48)
+    with pytest.raises(BenchmarkError, match=r"does not fit copilot_3d_st: .* shape .*pretrained=shipped starts from "
+                                             r"this file.*protocol.pretrained=false trains from random weights"):
+        load_init(adapter, init, verbose=False)
