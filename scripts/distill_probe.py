@@ -28,11 +28,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
-from einops import rearrange  # noqa: E402
 from sklearn.metrics import roc_auc_score  # noqa: E402
 from torch.utils.data import DataLoader, RandomSampler  # noqa: E402
 
-from baselines.common import standardize  # noqa: E402
+from baselines.backbone import depth_targets  # noqa: E402
 from benchmark.conf import compose_option  # noqa: E402
 from benchmark.data.format import open_dataset  # noqa: E402
 from benchmark.data.loader import WindowDataset  # noqa: E402
@@ -89,9 +88,7 @@ def pretrain(adapter: torch.nn.Module, rgb: WindowDataset, depth: WindowDataset,
     losses = []
     for idx in DataLoader(range(len(rgb)), batch_size=recipe.batch, sampler=recipe.sampler(len(rgb), steps, seed)):
         frames = torch.stack([rgb.frames(int(i)) for i in idx])
-        target = standardize(torch.stack([depth.frames(int(i)) for i in idx]), "depth")
-        target = rearrange(F.avg_pool2d(target.flatten(0, 2), adapter.cfg.patch),
-                           "(b v t) 1 gh gw -> b v t (gh gw) 1", b=len(idx), v=frames.shape[1])
+        target = depth_targets(torch.stack([depth.frames(int(i)) for i in idx]), adapter.cfg.patch)
         loss = F.mse_loss(readout(adapter.features(frames)), target)
         step(opt, scheduler, loss)
         losses.append(loss.item())

@@ -23,7 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: the committed defaults are. ``OLD`` is the protocol before this recipe: raw inputs, PyTorch's
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
-       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}}
+       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False}
 #: Variant name -> the levers it changes from OLD; each row adds one change to one above it.
 VARIANTS: dict[str, dict] = {
     "before": {},
@@ -57,6 +57,9 @@ VARIANTS.update({
     "final_sincos": {**_F, "size": {"pos_init": "sincos"}},
     # A diagnostic, not a candidate: no attention block at all (patch embedding, mean pool, head).
     "final_depth0": {**_F, "size": {"depth": 0}},
+    # The start the committed protocol=cpu adds: the shipped simulator-pretrained backbone
+    # (baselines/backbone.py; Time2Col ships none, so for it this is ``final``).
+    "shipped": {**_F, "pretrained": "shipped"},
 })
 
 
@@ -68,7 +71,8 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.monitor.metric={v['monitor']}", "protocol.monitor.mode=min",
            f"protocol.limit_val_batches={v['val_batches']}", f"protocol.loss_weights.col={v['col']}",
            f"protocol.loss_weights.joint={v['joint']}", f"protocol.optimizer.lr={v['lr']}",
-           f"protocol.max_epochs={v['epochs']}", *(f"+model.options.{k}={x}" for k, x in v["size"].items())]
+           f"protocol.max_epochs={v['epochs']}", f"protocol.pretrained={str(v['pretrained']).lower()}",
+           *(f"+model.options.{k}={x}" for k, x in v["size"].items())]
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 

@@ -27,6 +27,15 @@ def test_distill_probe_refuses_no_pretraining():
     assert "--pretrain-steps must be at least 1, got 0" in _refused("distill_probe.py", "--pretrain-steps", "0")
 
 
+def test_pretrain_backbone_refuses_bad_arguments_and_an_existing_file(tmp_path):
+    assert "--steps must be at least 1, got 0" in _refused("pretrain_backbone.py", "--steps", "0")
+    assert "--lr must be > 0, got -1.0" in _refused("pretrain_backbone.py", "--lr", "-1")
+    existing = tmp_path / "backbone.pyth"
+    existing.write_bytes(b"finished")
+    assert f"refusing to overwrite finished file {existing}; pass --out elsewhere" in _refused("pretrain_backbone.py", "--out", str(existing))
+    assert existing.read_bytes() == b"finished"
+
+
 def test_budget_curve_names_an_unknown_model():
     assert "invalid choice: 'vit'" in _refused("budget_curve.py", "--model", "vit")
 
