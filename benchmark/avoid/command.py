@@ -1,10 +1,12 @@
 """``copilot-bench avoid``: the closed-loop experiment on one checkpoint and split.
 
 ``copilot-bench avoid model=<adapter> checkpoint=<run> split=unseen_motions|unseen_scenes [data=<tier>]
-[avoid.delta_deg=5] [avoid.threshold=0.5] [avoid.max_sequences=N] [avoid.figures=6] [out=DIR]``
+[avoid.delta_deg=5] [avoid.threshold=0.5] [avoid.subset=test|val] [avoid.max_sequences=N] [avoid.figures=6]
+[out=DIR]``
 
 Writes ``avoidance.json`` and ``avoidance/<sequence_id>.png`` into ``out`` or, by default, the
-checkpoint's run folder under the split's name (where the runner puts ``result.json``).
+checkpoint's run folder under the split's name (where the runner puts ``result.json``), or under
+``val`` for ``avoid.subset=val``: the subset on which the controller's settings may be chosen.
 """
 from __future__ import annotations
 
@@ -29,6 +31,10 @@ from benchmark.eval.context import adapter_name, prepare_data, split_name
 from benchmark.eval.evaluate import data_provenance, model_provenance, split_provenance
 
 
+#: ``avoid.subset``: the split's test subset, or the shared ``val`` subset (for choosing δ and the threshold).
+AVOID_SUBSETS: tuple[str, ...] = ("test", "val")
+
+
 @dataclass(frozen=True, kw_only=True)
 class AvoidSettings:
     """The ``avoid:`` config section (in benchmark/conf/config.yaml)."""
@@ -37,6 +43,7 @@ class AvoidSettings:
     threshold: float = DEFAULT_THRESHOLD
     max_sequences: int | None = None     # cap for quick runs: a seeded random subset of the test sequences
     figures: int = 6                     # top-down PNGs written (originally colliding sequences first)
+    subset: str = "test"                 # the split's test sequences, or ``val`` to choose settings on
 
     @classmethod
     def from_config(cls, section: Any) -> AvoidSettings:
@@ -51,6 +58,8 @@ class AvoidSettings:
             raise BenchmarkError(f"avoid.max_sequences must be >= 1 or null, got {s.max_sequences}")
         if s.figures < 0:
             raise BenchmarkError(f"avoid.figures must be >= 0, got {s.figures}")
+        if s.subset not in AVOID_SUBSETS:
+            raise unknown_name("avoid.subset", s.subset, AVOID_SUBSETS)
         return s
 
 
@@ -101,10 +110,11 @@ def avoid_command(cfg: DictConfig) -> Path:
     check_model_for_avoid(adapter, model_name)      # fail fast: prepare_data may generate the dataset
     context = prepare_data(cfg)
     check_checkpoint_data(ckpt, dataset=context.dataset, split=context.split, path=ckpt_file)
-    out_dir = Path(cfg.out) if cfg.out else ckpt_file.parent / split
+    on_val = settings.subset == "val"
+    out_dir = Path(cfg.out) if cfg.out else ckpt_file.parent / ("val" if on_val else split)
     result_path = out_dir / RESULT_FILE
     refuse_overwrite(result_path, hint="delete it or pass out=DIR")
-    subset = SPLIT_TEST_SUBSET[split]
+    subset = "val" if on_val else SPLIT_TEST_SUBSET[split]
     ids = select_sequences(context.split.subset(subset), settings.max_sequences, seed=int(cfg.seed))
     torch.set_num_threads(1)     # one step at a time, batch 1: threads only add contention
     result = run_avoidance(adapter, context.dataset, ids, delta_deg=settings.delta_deg,

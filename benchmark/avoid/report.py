@@ -114,6 +114,11 @@ def _percent(rate: Mapping[str, Any], *, ci: bool) -> str:
     return f"{text} ({rate['count']}/{rate['total']})"
 
 
+def _where(record: Mapping[str, Any]) -> str:
+    """The table's split column: the split's name, or ``val`` for a run on the val subset."""
+    return "val" if record["split"]["subset"] == "val" else record["split"]["name"]
+
+
 def avoidance_table(results: Sequence[Path]) -> str:
     """Markdown: one row per ``avoidance.json`` (sorted by split, model), beside the paper's share."""
     records = []
@@ -122,12 +127,12 @@ def avoidance_table(results: Sequence[Path]) -> str:
         if r.get("schema_version") != SCHEMA_VERSION or "policies" not in r:
             raise BenchmarkError(f"{path} is not an avoidance result (schema version {SCHEMA_VERSION})")
         records.append(r)
-    records.sort(key=lambda r: (r["split"]["name"], r["model"]["name"], str(r["checkpoint"])))
+    records.sort(key=lambda r: (_where(r), r["model"]["name"], str(r["checkpoint"])))
     lines = ["| model | split | δ (°) | threshold | sequences | avoided % [95 % CI] | false intervention % "
              "| oracle avoided % | none avoided % | paper avoided % |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
-        p, split = r["policies"], r["split"]["name"]
+        p, split = r["policies"], _where(r)
         paper = PAPER_AVOIDED.get(split)
         lines.append(
             f"| {r['model']['name']} ({r['model']['views']}, {r['model']['modality']}) | {split} "

@@ -32,7 +32,7 @@ what: adapters       # ls: adapters | datasets | splits | protocols | experiment
 stride_frames: null  # predict: steps between predictions at 30 Hz (null: 6, i.e. 5 Hz)
 samples: 4           # figures: windows to draw
 # avoid: closed-loop collision avoidance (docs/avoid.md)
-avoid: {delta_deg: 5.0, threshold: 0.5, max_sequences: null, figures: 6}
+avoid: {delta_deg: 5.0, threshold: 0.5, max_sequences: null, figures: 6, subset: test}
 bootstrap: {replicates: 1000, seed: 0}
 size: null           # profile: adapter size (cpu | paper | tiny); null uses the model config's
 profile: {batch_size: 8, steps: 5, device: auto}

@@ -388,6 +388,22 @@ def test_avoid_command_writes_result_figures_and_table(tiny, tiny_data_root, mat
         avoid_command(_cfg(tiny_data_root, tmp_path / "run", out, max_sequences=1))
 
 
+def test_avoid_on_val_goes_beside_the_run_and_is_labelled_val(tiny, tiny_data_root, matching_split, tmp_path):
+    """``avoid.subset=val`` replays val sequences (where δ and the threshold may be chosen), writes to
+    ``<run>/val/`` by default and shows as ``val`` in the avoidance table, never as a test split."""
+    from benchmark.avoid.command import avoid_command
+    from benchmark.avoid.report import avoidance_table
+
+    run = _checkpoint(tmp_path / "run")
+    path = avoid_command(_cfg(tiny_data_root, run, "", subset="val", max_sequences=1, figures=0))
+    assert path == run / "val" / "avoidance.json"
+    r = json.loads(path.read_text())
+    assert r["split"]["subset"] == "val" and r["split"]["name"] == "unseen_scenes"
+    assert r["counts"]["sequences"] == 1
+    assert "| copilot_3d_st (root, rgb) | val | 5 | 0.5 | 1 |" in avoidance_table([path])
+    assert avoidance_table([path]).rstrip().endswith("| — |")      # the paper reports no val number
+
+
 def test_avoid_command_errors(tmp_path):
     from benchmark.avoid.command import avoid_command
 
@@ -411,6 +427,8 @@ def test_avoid_command_errors(tmp_path):
         avoid_command(_cfg(root, run, out, figures=-1))
     with pytest.raises(BenchmarkError, match="avoid.threshold must be in \\(0, 1\\], got 0"):
         avoid_command(_cfg(root, run, out, threshold=0))
+    with pytest.raises(BenchmarkError, match="unknown avoid.subset 'train'.*test, val"):
+        avoid_command(_cfg(root, run, out, subset="train"))
 
 
 def test_checkpoint_must_match_dataset_and_split(tiny, matching_split):
