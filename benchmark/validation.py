@@ -267,8 +267,10 @@ def _lightning_settings() -> dict[str, Check]:
 def check_settings(cfg: DictConfig, command: str) -> None:
     """Types and ranges of every user-facing setting present in ``cfg``; the first bad one is an error."""
     from benchmark.train.module import OPTIMIZERS, SCHEDULERS
+    from benchmark.train.pretrained import PRETRAINED_MODES
 
-    checks = {**SETTINGS, "protocol.optimizer.name": choice(OPTIMIZERS), "protocol.scheduler.name": choice(SCHEDULERS)}
+    checks = {**SETTINGS, "protocol.optimizer.name": choice(OPTIMIZERS), "protocol.scheduler.name": choice(SCHEDULERS),
+              "protocol.pretrained": choice(PRETRAINED_MODES)}
     if command in TRAINING_COMMANDS:
         checks.update(_lightning_settings())
     for key, check in checks.items():

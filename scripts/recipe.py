@@ -60,6 +60,9 @@ VARIANTS.update({
     # The start the committed protocol=cpu adds: the shipped simulator-pretrained backbone
     # (baselines/backbone.py; Time2Col ships none, so for it this is ``final``).
     "shipped": {**_F, "pretrained": "shipped"},
+    # Fine-tuning from the backbone at other learning rates.
+    "shipped_lr3e-4": {**_F, "pretrained": "shipped", "lr": 3e-4},
+    "shipped_lr1e-4": {**_F, "pretrained": "shipped", "lr": 1e-4},
 })
 
 

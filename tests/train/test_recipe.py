@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -62,6 +63,18 @@ def test_no_decay_on_biases_norms_and_embeddings():
     assert len(decayed["params"]) + len(plain["params"]) == len(list(model.parameters()))
     (everything,) = parameter_groups(model, weight_decay=0.05, decay_all=True)
     assert len(everything["params"]) == len(list(model.parameters()))
+
+
+def test_a_bad_pretrained_value_is_refused_before_running():
+    from omegaconf import OmegaConf
+
+    from benchmark.validation import check_settings
+
+    message = "protocol.pretrained='kinetics': must be one of False, True, shipped"
+    with pytest.raises(BenchmarkError, match=re.escape(message)):
+        check_settings(OmegaConf.create({"protocol": {"pretrained": "kinetics"}}), "run")
+    for ok in (False, True, "shipped"):
+        check_settings(OmegaConf.create({"protocol": {"pretrained": ok}}), "run")
 
 
 def test_collision_loss_matches_hand_computed_terms_and_weights():
