@@ -23,16 +23,16 @@ VIEWS = {"copilot_4d_stv_full": "all", "time2col": "root"}
 
 
 def run_point(model: str, factor: float, *, runs: Path, base_runs: Path | None, epochs: int) -> None:
-    """One point; 1x with ``base_runs`` is the committed protocol's own run (reused when finished)."""
+    """One point; 1x with ``base_runs`` is the committed protocol's own run there (reused when finished)."""
     base = factor == 1 and base_runs is not None
     budget = [] if base else [f"protocol.max_epochs={round(epochs * factor)}"]
     cli(["run", f"model={model}", f"model.views={VIEWS[model]}", f"split={SPLIT}", "protocol=cpu", *budget,
          f"paths.runs={base_runs if base else runs / f'{factor:g}x'}"])
 
 
-def points(runs: Path, base_runs: Path | None) -> list[dict]:
+def points(runs: Path, base_runs: list[Path]) -> list[dict]:
     found = []
-    roots = [*(sorted(runs.glob("*x")) if runs.exists() else []), *([base_runs] if base_runs else [])]
+    roots = [*(sorted(runs.glob("*x")) if runs.exists() else []), *base_runs]
     for root in roots:
         for result in sorted(root.rglob(f"{SPLIT}/result.json")):
             r = json.loads(result.read_text())
@@ -41,8 +41,14 @@ def points(runs: Path, base_runs: Path | None) -> list[dict]:
                 continue
             m = r["metrics"]
             found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * 100 * 8,
+                          "start": start_of(r["training"].get("init")),
                           "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
-    return sorted(found, key=lambda p: (p["model"], p["windows"]))
+    return sorted(found, key=lambda p: (p["model"], p["start"], p["windows"]))
+
+
+def start_of(init: dict | None) -> str:
+    """Where a training started: random weights, or the pretrained file (name and sha256 prefix)."""
+    return "random weights" if not init else f"{Path(init['path']).name} ({init['sha256'][:8]})"
 
 
 def plot(found: list[dict], out: Path) -> None:
@@ -58,10 +64,9 @@ def plot(found: list[dict], out: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
         scale = 100 if key == "col" else 1
-        for model, label in LABELS.items():
-            pts = [p for p in found if p["model"] == model]
-            if not pts:
-                continue
+        for (model, start), label in {(p["model"], p["start"]): LABELS[p["model"]] for p in found}.items():
+            pts = [p for p in found if (p["model"], p["start"]) == (model, start)]
+            label += "" if start == "random weights" else ", shipped backbone"
             x = [p["windows"] for p in pts]
             y = [p[key]["value"] * scale for p in pts]
             err = [[(p[key]["value"] - p[key]["ci_low"]) * scale for p in pts],
@@ -83,10 +88,11 @@ def plot(found: list[dict], out: Path) -> None:
 
 
 def table(found: list[dict]) -> str:
-    rows = ["| model | training windows | Col (%) [95 % CI] | col AUROC [95 % CI] | train s |", "|---|---|---|---|---|"]
+    rows = ["| model | start | training windows | Col (%) [95 % CI] | col AUROC [95 % CI] | train s |",
+            "|---|---|---|---|---|---|"]
     for p in found:
         c, a = p["col"], p["auroc"]
-        rows.append(f"| {LABELS[p['model']]} | {p['windows']:,} | {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, "
+        rows.append(f"| {LABELS[p['model']]} | {p['start']} | {p['windows']:,} | {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, "
                     f"{100 * c['ci_high']:.1f}] | {a['value']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}] | {p['train_s']:.0f} |")
     return "\n".join(rows)
 
@@ -97,12 +103,13 @@ def main() -> None:
     parser.add_argument("--factors", type=float, nargs="*", default=[])
     parser.add_argument("--epochs", type=int, default=6, help="the protocol's max_epochs (the 1x point)")
     parser.add_argument("--runs", type=Path, default=Path("runs-budget"))
-    parser.add_argument("--base-runs", type=Path, default=Path("runs"), help="runs root of the 1x point")
+    parser.add_argument("--base-runs", type=Path, nargs="+", default=[Path("runs")],
+                        help="runs roots of 1x points (the first is where a new 1x point trains)")
     parser.add_argument("--plot", action="store_true")
     parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu"))
     args = parser.parse_args()
     for factor in args.factors:
-        run_point(args.model, factor, runs=args.runs, base_runs=args.base_runs, epochs=args.epochs)
+        run_point(args.model, factor, runs=args.runs, base_runs=args.base_runs[0], epochs=args.epochs)
     if args.plot:
         found = points(args.runs, args.base_runs)
         plot(found, args.out / "budget_curve.png")
