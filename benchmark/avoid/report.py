@@ -127,7 +127,8 @@ def avoidance_table(results: Sequence[Path]) -> str:
         if r.get("schema_version") != SCHEMA_VERSION or "policies" not in r:
             raise BenchmarkError(f"{path} is not an avoidance result (schema version {SCHEMA_VERSION})")
         records.append(r)
-    records.sort(key=lambda r: (_where(r), r["model"]["name"], str(r["checkpoint"])))
+    records.sort(key=lambda r: (_where(r), r["model"]["name"], str(r["checkpoint"]), r["settings"]["delta_deg"],
+                                r["settings"]["threshold"]))
     lines = ["| model | split | δ (°) | threshold | sequences | avoided % [95 % CI] | false intervention % "
              "| oracle avoided % | none avoided % | paper avoided % |",
              "|---|---|---|---|---|---|---|---|---|---|"]
