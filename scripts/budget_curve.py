@@ -43,7 +43,8 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
             found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * 100 * 8,
                           "start": start_of(r["training"].get("init")),
                           "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
-    return sorted(found, key=lambda p: (p["model"], p["start"], p["windows"]))
+    unique = {(p["model"], p["start"], p["windows"]): p for p in reversed(found)}   # the first root wins
+    return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["windows"]))
 
 
 def start_of(init: dict | None) -> str:
