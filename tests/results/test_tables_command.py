@@ -64,7 +64,8 @@ def test_a_published_run_replaces_the_leaderboards_older_entry(tmp_path):
 def _avoidance(split="unseen_scenes") -> dict:
     rate = {"value": 0.5, "ci_low": 0.0, "ci_high": 1.0, "count": 1, "total": 2}
     return {"schema_version": AVOIDANCE_SCHEMA, "model": {"name": "copilot_3d_st", "views": "root", "modality": "rgb"},
-            "checkpoint": "runs/x/model.pt", "split": {"name": split}, "settings": {"delta_deg": 5.0, "threshold": 0.5},
+            "checkpoint": "runs/x/model.pt", "split": {"name": split, "subset": f"test_{split}"},
+            "settings": {"delta_deg": 5.0, "threshold": 0.5},
             "counts": {"sequences": 2},
             "policies": {p: {"avoided": rate, "false_intervention": rate} for p in ("none", "oracle", "model")}}
 
