@@ -53,14 +53,7 @@ def start_of(init: dict | None) -> str:
 
 
 def plot(found: list[dict], out: Path) -> None:
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from benchmark.atomic import atomic_write_bytes
+    from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
@@ -82,10 +75,7 @@ def plot(found: list[dict], out: Path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
-    plt.close(fig)
-    atomic_write_bytes(out, buffer.getvalue())
+    save_png(fig, out)
 
 
 def table(found: list[dict]) -> str:

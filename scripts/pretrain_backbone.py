@@ -113,20 +113,14 @@ def curve(losses: list[float], every: int = 50) -> list[float]:
 
 
 def plot(points: list[float], every: int, path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
 
     fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
     ax.plot([every * (i + 0.5) for i in range(len(points))], points)
     ax.set(xlabel="step", ylabel=f"depth MSE (mean of {every} steps)", title=title)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    atomic_write_bytes(path, buffer.getvalue())
+    save_png(fig, path)
 
 
 def save(path: Path, model: DividedST, record: dict[str, Any]) -> None:
