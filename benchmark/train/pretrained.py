@@ -58,7 +58,7 @@ def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_d
     explicit = model.get("init")
     trainable = bool(getattr(factory, "trainable", True))
     mode = protocol.get("pretrained", False)
-    if mode not in PRETRAINED_MODES:
+    if not any(mode == m and type(mode) is type(m) for m in PRETRAINED_MODES):   # 1 == True, but 1 is no mode
         raise BenchmarkError(f"protocol {protocol.name!r}: pretrained={mode!r} is not one of "
                              f"{', '.join(map(repr, PRETRAINED_MODES))} (docs/protocol.md)")
     if explicit:

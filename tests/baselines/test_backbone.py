@@ -87,6 +87,9 @@ def test_a_bad_pretrained_mode_names_the_valid_ones():
                                                        "False, True, 'shipped'")):
         resolve_init(model_cfg("copilot_3d_st"), OmegaConf.create({"name": "cpu", "pretrained": "kinetics"}),
                      pretrained_dir="nowhere")
+    with pytest.raises(BenchmarkError, match=re.escape("pretrained=1 is not one of False, True, 'shipped'")):
+        resolve_init(model_cfg("copilot_3d_st"), OmegaConf.create({"name": "cpu", "pretrained": 1}),
+                     pretrained_dir="nowhere")
 
 
 def test_a_missing_shipped_file_says_what_makes_it(monkeypatch, tmp_path):
