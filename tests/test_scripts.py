@@ -36,15 +36,41 @@ def test_pretrain_backbone_refuses_bad_arguments_and_an_existing_file(tmp_path):
     assert existing.read_bytes() == b"finished"
 
 
+def test_pretrain_backbone_stops_on_an_empty_subset_and_on_a_diverging_loss(tiny_data_root, tmp_path):
+    import dataclasses
+
+    import pytest
+    import torch
+
+    from benchmark.data.format import open_dataset
+    from benchmark.data.splits import read_split, write_split
+    from benchmark.errors import BenchmarkError
+
+    script = _script("pretrain_backbone")
+    dataset = open_dataset(tiny_data_root / "synth_tiny")
+    split = read_split(write_split(dataset, folder=tmp_path))
+    moved = {**split.subsets, "train": [], "val": [*split.subsets["val"], *split.subsets["train"]]}
+    empty = dataclasses.replace(split, subsets=moved)      # still a partition, with no training sequence
+    with pytest.raises(BenchmarkError, match=r"subset 'train' of .*synth_tiny has no windows to pretrain on"):
+        script.ClipSampler(dataset, empty, "train", seed=0)
+
+    class NaNClips:
+        def batch(self, size):
+            return torch.full((size, 1, 5, 3, 64, 64), float("nan")), torch.zeros(size, 1, 5, 1, 64, 64)
+
+    with pytest.raises(BenchmarkError, match=r"pretraining diverged at step 0: loss nan; try a lower --lr than 0.001"):
+        script.pretrain(NaNClips(), script.PretextConfig(steps=2, batch=2), progress=False)
+
+
 def test_budget_curve_names_an_unknown_model():
     assert "invalid choice: 'vit'" in _refused("budget_curve.py", "--model", "vit")
 
 
-def _bench_runtime():
-    """scripts/bench_runtime.py as a module, called in-process (a subprocess would re-import torch)."""
+def _script(name: str):
+    """scripts/<name>.py as a module, called in-process (a subprocess would re-import torch)."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("bench_runtime", ROOT / "scripts" / "bench_runtime.py")
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # its dataclasses look their module up there
     spec.loader.exec_module(module)
@@ -55,7 +81,7 @@ def test_bench_runtime_refuses_a_missing_gpu_and_no_warmup(capsys):
     import pytest
     import torch
 
-    bench = _bench_runtime()
+    bench = _script("bench_runtime")
     if not torch.cuda.is_available():
         with pytest.raises(SystemExit) as exc:
             bench.main(["--devices", "cuda"])
@@ -69,7 +95,7 @@ def test_bench_runtime_modes_and_kept_notes(tmp_path):
     """bf16 autocast runs (on the CPU here) and the hand-written notes below the marker survive."""
     import torch
 
-    bench = _bench_runtime()
+    bench = _script("bench_runtime")
     out_file = tmp_path / "runtime.md"
     out_file.write_text(f"old table\n{bench.KEEP_MARKER}\n## GPU\nhand-written\n")
     bench.main(["--threads", str(torch.get_num_threads()), "--devices", "cpu", "--sizes", "tiny", "--modes", "fp32",
