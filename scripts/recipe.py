@@ -23,7 +23,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: the committed defaults are. ``OLD`` is the protocol before this recipe: raw inputs, PyTorch's
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
-       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False}
+       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False, "backbone": None}
+#: sha256 prefixes of the backbones shipped so far (``SHIPPED_INIT``): a variant that starts from the
+#: shipped file names the one it was measured with, so it cannot silently re-train from another.
+BACKBONE_3K, BACKBONE_12K = "f427e3f7", "a1e97d6c"
 #: Variant name -> the levers it changes from OLD; each row adds one change to one above it.
 VARIANTS: dict[str, dict] = {
     "before": {},
@@ -59,10 +62,13 @@ VARIANTS.update({
     "final_depth0": {**_F, "size": {"depth": 0}},
     # The start the committed protocol=cpu adds: the shipped simulator-pretrained backbone
     # (baselines/backbone.py; Time2Col ships none, so for it this is ``final``).
-    "shipped": {**_F, "pretrained": "shipped"},
+    "shipped": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K},
     # Fine-tuning from the backbone at other learning rates.
-    "shipped_lr3e-4": {**_F, "pretrained": "shipped", "lr": 3e-4},
-    "shipped_lr1e-4": {**_F, "pretrained": "shipped", "lr": 1e-4},
+    "shipped_lr3e-4": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "lr": 3e-4},
+    "shipped_lr1e-4": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "lr": 1e-4},
+    # The 4x longer pretraining (12,000 steps) that ships now, and the joint term's weight on top of it.
+    "shipped12k": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K},
+    "shipped12k_joint5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K, "joint": 5.0},
 })
 
 
@@ -79,6 +85,20 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 
+def check_backbone(variant: str, shipped: Path) -> None:
+    """Refuse a variant measured with another shipped backbone than the one in this checkout."""
+    want = {**OLD, **VARIANTS[variant]}["backbone"]
+    if want is None:
+        return
+    from benchmark.train.pretrained import file_sha256
+
+    have = file_sha256(shipped)[:8] if shipped.is_file() else "missing"
+    if have != want:
+        raise SystemExit(f"error: variant {variant!r} was measured with the shipped backbone {want}, but "
+                         f"{shipped} is {have}; check out a revision that ships {want} to re-make it "
+                         f"(backbones: 3k {BACKBONE_3K}, 12k {BACKBONE_12K})")
+
+
 def overrides_for(variant: str, model: str, views: str | None) -> list[str]:
     return [f"model={model}", *([f"model.views={views}"] if views else []), "protocol=cpu",
             *lever_overrides(VARIANTS[variant], model)]
@@ -90,6 +110,10 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     from benchmark.eval.context import prepare_data
     from benchmark.train.runner import run_paths, train_or_reuse
 
+    from baselines.common import TransformerAdapter
+
+    if model != "time2col":
+        check_backbone(variant, TransformerAdapter.SHIPPED_INIT)
     tag = f"{model}-{views or 'default'}__{variant}"
     with initialize_config_module("benchmark.conf", version_base="1.3"):
         cfg = compose("config", overrides=[*overrides_for(variant, model, views), f"paths.runs={runs / tag}"])

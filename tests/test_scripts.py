@@ -110,3 +110,23 @@ def test_bench_sim_needs_a_run():
     out = subprocess.run([sys.executable, "scripts/bench_sim.py", "--repeat", "0"], cwd=ROOT,
                          capture_output=True, text=True)
     assert out.returncode == 2 and "--repeat must be at least 1, got 0" in out.stderr
+
+
+def test_recipe_refuses_a_variant_measured_with_another_shipped_backbone(tmp_path):
+    import pytest
+
+    from baselines.common import TransformerAdapter
+    from benchmark.train.pretrained import file_sha256
+
+    recipe = _script("recipe")
+    shipped = TransformerAdapter.SHIPPED_INIT
+    have = file_sha256(shipped)[:8]
+    assert have in (recipe.BACKBONE_3K, recipe.BACKBONE_12K)
+    current, other = ("shipped12k", "shipped") if have == recipe.BACKBONE_12K else ("shipped", "shipped12k")
+    recipe.check_backbone(current, shipped)
+    recipe.check_backbone("final", tmp_path / "gone.pyth")  # from scratch: no backbone to check
+    with pytest.raises(SystemExit, match=rf"variant '{other}' was measured with the shipped backbone "
+                                         rf"{recipe.VARIANTS[other]['backbone']}, but .* is {have}"):
+        recipe.check_backbone(other, shipped)
+    with pytest.raises(SystemExit, match="is missing; check out a revision"):
+        recipe.check_backbone(current, tmp_path / "gone.pyth")
