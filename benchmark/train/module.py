@@ -38,7 +38,6 @@ class CollisionModule(L.LightningModule):
         self.scheduler_cfg = dict(scheduler)
         self.image_size = image_size
         self.loss_weights = LossWeights(**dict(loss_weights or {}))
-        self._validated = False
         self._val_outputs: list[dict[str, torch.Tensor]] = []
         check_optim_names(self.optimizer_cfg, self.scheduler_cfg)
 
@@ -48,12 +47,12 @@ class CollisionModule(L.LightningModule):
     def _step(self, batch: dict[str, Any], stage: str) -> tuple[torch.Tensor, AdapterOutput]:
         frames = batch["frames"]
         out = self.adapter(frames)
-        if not self._validated:
-            # The first batch is checked once: a wrong adapter fails with its name, not deep in a loss.
-            validate_output(out, adapter_name=self.adapter_name, batch_size=frames.shape[0],
-                            num_views=frames.shape[1], num_frames=frames.shape[2],
-                            image_size=self.image_size, expects_map=bool(self.adapter.predicts_map))
-            self._validated = True
+        # Every batch is checked (about 0.5 ms against a step's ~100 ms): a wrong shape or a NaN in a
+        # later batch — a map of a window the loss never reads, the last short batch — is one line
+        # naming the adapter, not a silently skewed curve or a failure deep in a loss.
+        validate_output(out, adapter_name=self.adapter_name, batch_size=frames.shape[0],
+                        num_views=frames.shape[1], num_frames=frames.shape[2],
+                        image_size=self.image_size, expects_map=bool(self.adapter.predicts_map))
         terms = collision_loss(out, batch, self.loss_weights)
         if not torch.isfinite(terms.total):
             raise BenchmarkError(f"adapter {self.adapter_name!r}: {stage} loss became {terms.total.item()} "

@@ -21,27 +21,38 @@ def test_unknown_optimizer_and_scheduler():
 
 
 class _Flaky(torch.nn.Module):
-    """Valid on the first batch (which the harness checks), NaN afterwards."""
+    """Valid on the first batch, then broken in the way ``breaks`` names."""
 
     views, modality, predicts_map = ("pelvis",), "rgb", False
 
-    def __init__(self) -> None:
+    def __init__(self, breaks: str) -> None:
         super().__init__()
         self.bias = torch.nn.Parameter(torch.zeros(11))
+        self.breaks = breaks
         self.calls = 0
 
     def forward(self, frames: torch.Tensor) -> AdapterOutput:
         self.calls += 1
-        logits = self.bias.expand(frames.shape[0], 11) * (float("nan") if self.calls > 1 else 1.0)
-        return AdapterOutput(col_logit=logits[:, 10], joint_logits=logits[:, :10])
+        logits = self.bias.expand(frames.shape[0], 11)
+        if self.calls > 1 and self.breaks == "nan":
+            logits = logits * float("nan")
+        if self.calls > 1 and self.breaks == "huge":  # finite logits, a loss that overflows float32
+            logits = logits + torch.tensor([0.0] * 10 + [3e38])
+        col = logits[:, 10:] if self.calls > 1 and self.breaks == "shape" else logits[:, 10]
+        return AdapterOutput(col_logit=col, joint_logits=logits[:, :10])
 
 
-def test_non_finite_loss_names_the_adapter():
-    module = CollisionModule(adapter=_Flaky(), adapter_name="flaky", optimizer={"name": "adamw", "lr": 1e-3},
-                             scheduler={"name": "constant"}, image_size=8)
+@pytest.mark.parametrize(("breaks", "message"), [
+    ("nan", "adapter 'flaky': col_logit contains non-finite values"),
+    ("shape", r"adapter 'flaky': col_logit has shape \[2, 1\], expected \[2\]"),
+    ("huge", "adapter 'flaky': train loss became inf"),
+])
+def test_every_training_batch_is_checked(breaks, message):
+    module = CollisionModule(adapter=_Flaky(breaks), adapter_name="flaky", optimizer={"name": "adamw", "lr": 1e-3},
+                             scheduler={"name": "constant"}, image_size=8, loss_weights={"col": 5.0})
     batch = {"frames": torch.rand(2, 1, 5, 3, 8, 8), "col": torch.tensor([1.0, 0.0]), "joint": torch.zeros(2, 10)}
     module._step(batch, "train")
-    with pytest.raises(BenchmarkError, match="adapter 'flaky': train loss became nan"):
+    with pytest.raises(BenchmarkError, match=message):
         module._step(batch, "train")
 
 
