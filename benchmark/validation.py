@@ -236,7 +236,7 @@ SETTINGS: dict[str, Check] = {
     "protocol.scheduler.milestones": milestones, "protocol.scheduler.gamma": number(0.0, above=True),
     "protocol.scheduler.warmup_fraction": number(0.0, below=1.0),
     "protocol.loss_weights.col": number(0.0), "protocol.loss_weights.joint": number(0.0),
-    "protocol.loss_weights.map": number(0.0),
+    "protocol.loss_weights.map": number(0.0), "protocol.loss_weights.joint_pos": number(0.0, above=True),
     "protocol.monitor.metric": choice(MONITOR_METRICS), "protocol.monitor.mode": choice(("min", "max")),
     "trainer.devices": devices, "trainer.num_nodes": integer(1), "trainer.deterministic": boolean,
     "trainer.log_every_n_steps": integer(1),

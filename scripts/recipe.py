@@ -23,7 +23,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: the committed defaults are. ``OLD`` is the protocol before this recipe: raw inputs, PyTorch's
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
-       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False, "backbone": None}
+       "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False, "backbone": None,
+       "joint_pos": 1.0}
 #: sha256 prefixes of the backbones shipped so far (``SHIPPED_INIT``): a variant that starts from the
 #: shipped file names the one it was measured with, so it cannot silently re-train from another.
 BACKBONE_3K, BACKBONE_12K = "f427e3f7", "a1e97d6c"
@@ -66,6 +67,12 @@ VARIANTS.update({
     # Fine-tuning from the backbone at other learning rates.
     "shipped_lr3e-4": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "lr": 3e-4},
     "shipped_lr1e-4": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "lr": 1e-4},
+    # The weight of a colliding joint's BCE (F1@N thresholds each joint at 0.5).
+    "shipped_jointpos2": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 2.0},
+    "shipped_jointpos3": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 3.0},
+    # ... with the joint term halved, so its share of the backbone's gradient stays about as before.
+    "shipped_jointpos2_joint0.5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 2.0, "joint": 0.5},
+    "shipped_jointpos3_joint0.5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 3.0, "joint": 0.5},
     # The 4x longer pretraining (12,000 steps) that ships now, and the joint term's weight on top of it.
     "shipped12k": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K},
     "shipped12k_joint5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K, "joint": 5.0},
@@ -81,7 +88,9 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.limit_val_batches={v['val_batches']}", f"protocol.loss_weights.col={v['col']}",
            f"protocol.loss_weights.joint={v['joint']}", f"protocol.optimizer.lr={v['lr']}",
            f"protocol.max_epochs={v['epochs']}", f"protocol.pretrained={str(v['pretrained']).lower()}",
-           *(f"+model.options.{k}={x}" for k, x in v["size"].items())]
+           *(f"+model.options.{k}={x}" for k, x in v["size"].items()),
+           # Only where set, so the variants before this lever keep their protocol (and its hash).
+           *([f"++protocol.loss_weights.joint_pos={v['joint_pos']}"] if v["joint_pos"] != 1.0 else [])]
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 

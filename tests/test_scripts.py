@@ -130,3 +130,41 @@ def test_recipe_refuses_a_variant_measured_with_another_shipped_backbone(tmp_pat
         recipe.check_backbone(other, shipped)
     with pytest.raises(SystemExit, match="is missing; check out a revision"):
         recipe.check_backbone(current, tmp_path / "gone.pyth")
+
+
+def test_joint_reference_scores_a_constant_joint_set_with_the_tables_f1():
+    import numpy as np
+    import pytest
+
+    from benchmark.constants import JOINTS
+
+    reference = _script("joint_reference")
+    joint = np.zeros((2, 10), dtype=np.int64)
+    hand = JOINTS.index("left_hand")
+    joint[0, hand] = joint[1, [hand, JOINTS.index("right_hand")]] = 1
+    labels = reference.WindowLabels(col=np.ones(2, dtype=np.int64), joint=joint, sequence=np.array(["a", "b"]))
+    f1 = reference.f1_of(labels, (hand,))
+    assert f1[10] == pytest.approx((1.0 + 2 / 3) / 2)  # window b: P 1, R 1/2
+    assert f1[4] == pytest.approx(1.0)                  # both hands are one group at N = 4
+    assert reference.f1_of(labels, ())[4] == 0.0        # predicting nothing scores 0 (zero_division=0)
+
+
+def test_joint_reference_writes_its_record_and_needs_positive_training_windows(tiny_data_root, tmp_path,
+                                                                               monkeypatch, capsys):
+    import json
+
+    import numpy as np
+    import pytest
+
+    out = tmp_path / "ref.json"
+    monkeypatch.setattr(sys, "argv", ["joint_reference", "--data", str(tiny_data_root / "synth_tiny"), "--out", str(out)])
+    _script("joint_reference").main()
+    record = json.loads(out.read_text())
+    assert record["chosen_on"] == "train" and set(record["reference"]) == {"f1@4", "f1@6", "f1@10"}
+    assert all(r[s] is None or 0.0 <= r[s] <= 1.0 for r in record["reference"].values() for s in ("val", "train"))
+    reference = _script("joint_reference")
+    monkeypatch.setattr(reference, "positive_labels", lambda windows, sequences: reference.WindowLabels(
+        col=np.zeros(0, np.int64), joint=np.zeros((0, 10), np.int64), sequence=np.zeros(0, str)))
+    with pytest.raises(SystemExit):
+        reference.main()
+    assert "has no positive training window, so F1@N has no reference" in capsys.readouterr().err

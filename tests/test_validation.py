@@ -23,6 +23,7 @@ from tests.cli_helpers import cli_fails as _fails
     ("protocol.limit_train_batches=1.5", "protocol.limit_train_batches=1.5: must be an integer >= 1 (batches) or a "
                                          "fraction in (0, 1]"),
     ("protocol.optimizer.lr=0", "protocol.optimizer.lr=0: must be a number > 0"),
+    ("protocol.loss_weights.joint_pos=0", "protocol.loss_weights.joint_pos=0: must be a number > 0"),
     ("protocol.optimizer.name=adam", "protocol.optimizer.name='adam': must be one of adamw, sgd (did you mean 'adamw'?)"),
     ("protocol.scheduler.milestones=[3,2]", "protocol.scheduler.milestones=[3, 2]: must be an increasing list"),
     ("protocol.monitor.mode=low", "protocol.monitor.mode='low': must be one of min, max"),

@@ -29,11 +29,18 @@ def map_kl(map_logits: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) 
 
 @dataclass(frozen=True)
 class LossWeights:
-    """Weights of the three terms (the protocol's ``loss_weights``); 1/1/1 is docs/spec.md §2's plain sum."""
+    """Weights of the three terms (the protocol's ``loss_weights``); 1/1/1 is docs/spec.md §2's plain sum.
+
+    ``joint_pos`` weighs a colliding joint's BCE against a free joint's (``pos_weight``; 1 is the
+    plain BCE). F1@N thresholds each joint at 0.5, while no single joint collides in more than about
+    a third of the positive windows, so a calibrated joint head predicts no joint at all; weighing
+    the colliding joints moves the probability at which the head's optimum crosses 0.5 (p > 1 / (1 +
+    joint_pos)) without changing what it ranks."""
 
     col: float = 1.0
     joint: float = 1.0
     map: float = 1.0
+    joint_pos: float = 1.0
 
 
 def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor], weights: LossWeights = LossWeights()) -> LossTerms:
@@ -42,8 +49,10 @@ def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor], weights: 
     col_term = F.binary_cross_entropy_with_logits(out.col_logit.float(), col)
     positive = col > 0.5
     if bool(positive.any()):
+        pos_weight = None if weights.joint_pos == 1.0 else out.joint_logits.new_tensor(weights.joint_pos)
         joint_term = F.binary_cross_entropy_with_logits(
-            out.joint_logits[positive].float(), batch["joint"][positive].float(), reduction="none"
+            out.joint_logits[positive].float(), batch["joint"][positive].float(), reduction="none",
+            pos_weight=pos_weight,
         ).sum(-1).mean()
     else:
         joint_term = out.joint_logits.sum() * 0.0

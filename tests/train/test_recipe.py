@@ -94,6 +94,10 @@ def test_collision_loss_matches_hand_computed_terms_and_weights():
     weighted = collision_loss(out, batch, LossWeights(col=2.0, joint=0.1, map=0.5))
     assert weighted.total.item() == pytest.approx(2 * col + math.log(2.0) + 0.5 * math.log(4.0))
     assert F.binary_cross_entropy_with_logits(torch.tensor(0.0), torch.tensor(1.0)).item() == pytest.approx(math.log(2))
+    # joint_pos weighs the one colliding joint's BCE: 9 free joints + 3 x the colliding one.
+    pos = collision_loss(out, batch, LossWeights(joint_pos=3.0))
+    assert pos.joint.item() == pytest.approx(12 * math.log(2.0))
+    assert pos.col.item() == pytest.approx(col) and pos.map.item() == pytest.approx(math.log(4.0))
 
 
 def _log(tmp_path, rows, version=0):

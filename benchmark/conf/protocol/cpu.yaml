@@ -23,7 +23,10 @@ num_workers: 0
 optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 0.05, momentum: 0.0}
 scheduler: {name: cosine, milestones: [], gamma: 1.0, warmup_fraction: 0.05}
 # The col term weighs 5x: the map KL (3.4) and the joint sum (10 BCEs, 3.5) otherwise dominate the
-# backbone's gradient. Model selection: the col BCE over the whole val subset (626 windows).
+# backbone's gradient. A colliding joint's BCE weighs 2x a free one's (joint_pos), so the joint head
+# names a joint it believes at 1/3 or more (F1@N thresholds each joint at 0.5, and no joint collides
+# in more than a third of the positive windows); the joint term is halved to keep its share of the
+# gradient. Model selection: the col BCE over the whole val subset (626 windows).
 # Measured one change at a time on val: docs/protocol.md, scripts/recipe.py.
-loss_weights: {col: 5.0, joint: 1.0, map: 1.0}
+loss_weights: {col: 5.0, joint: 0.5, map: 1.0, joint_pos: 2.0}
 monitor: {metric: val/col, mode: min}

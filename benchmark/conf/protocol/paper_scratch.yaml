@@ -1,9 +1,9 @@
 # The paper's model size from random weights, for GPU users without the pretrained files.
 # SGD at 1e-4 (protocol=paper) only fine-tunes; from scratch this uses what the CPU recipe
 # measured (protocol=cpu, scripts/recipe.py): AdamW with weight decay, a linear warm-up then
-# cosine decay, the col term weighted 5x, selection by the val col BCE, and more epochs. The lr
-# is the CPU recipe's 1e-3 scaled by its width over this one's (96 / 768, Adam's usual 1/width
-# rule), rounded. UNTESTED ON A GPU: no GPU was available when this was written
+# cosine decay, the col term weighted 5x, colliding joints 2x (joint term halved), selection by
+# the val col BCE, and more epochs. The lr is the CPU recipe's 1e-3 scaled by its width over this
+# one's (96 / 768, Adam's usual 1/width rule), rounded. UNTESTED ON A GPU: no GPU was available when this was written
 # (leaderboards/runtime.md); scripts/gpu_check.sh runs a few hundred steps of it.
 name: paper_scratch
 size: paper
@@ -17,5 +17,5 @@ heatmap_sigma: 6.0
 num_workers: 4
 optimizer: {name: adamw, lr: 1.0e-4, weight_decay: 0.05, momentum: 0.0}
 scheduler: {name: cosine, milestones: [], gamma: 1.0, warmup_fraction: 0.05}
-loss_weights: {col: 5.0, joint: 1.0, map: 1.0}
+loss_weights: {col: 5.0, joint: 0.5, map: 1.0, joint_pos: 2.0}
 monitor: {metric: val/col, mode: min}
