@@ -8,6 +8,10 @@ F1@N, so the definition is the tables'), keeps the best, and scores it on val an
 (nothing is chosen on them). A model's F1@N is worth reading against this number:
 
     .venv/bin/python scripts/joint_reference.py            # writes leaderboards/<data>/cpu/joint_reference.json
+
+``--run FOLDER`` (a training folder, the one holding ``model.pt``) instead scores that model on
+**val** only: per-group AUROC among positive windows (does the joint head rank body parts?) and
+F1@N at 0.5, beside the reference's val F1@N.
 """
 from __future__ import annotations
 
@@ -17,6 +21,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from benchmark.atomic import atomic_write_json
 from benchmark.constants import GROUPS, JOINTS, NUM_JOINTS, SUBSETS
@@ -25,9 +30,12 @@ from benchmark.data.splits import split_for_dataset
 from benchmark.metrics.core import WindowLabels, WindowPredictions, evaluate
 
 
-def positive_labels(windows, sequences: set[str]) -> WindowLabels:
+def positive_rows(windows: pd.DataFrame, sequences: set[str]) -> pd.DataFrame:
     """The positive windows of ``sequences`` (F1@N scores only those)."""
-    rows = windows[windows.sequence_id.isin(sequences) & (windows.col == 1)]
+    return windows[windows.sequence_id.isin(sequences) & (windows.col == 1)]
+
+
+def labels_of(rows: pd.DataFrame) -> WindowLabels:
     joint = np.stack(rows.joint.to_numpy()).astype(np.int64) if len(rows) else np.zeros((0, NUM_JOINTS), np.int64)
     return WindowLabels(col=np.ones(len(rows), dtype=np.int64), joint=joint, sequence=rows.sequence_id.to_numpy())
 
@@ -40,16 +48,58 @@ def f1_of(labels: WindowLabels, joints: tuple[int, ...]) -> dict[int, float | No
     return {n: None if metrics[f"f1@{n}"] is None else float(metrics[f"f1@{n}"].value) for n in GROUPS}
 
 
+def group_scores(labels: WindowLabels, joint_prob: np.ndarray, n: int) -> list[float | None]:
+    """AUROC of each group's any-member probability (max over members) among positive windows."""
+    from sklearn.metrics import roc_auc_score
+
+    out = []
+    for group in GROUPS[n]:
+        y, p = labels.joint[:, list(group)].max(1), joint_prob[:, list(group)].max(1)
+        out.append(round(float(roc_auc_score(y, p)), 3) if 0 < y.sum() < len(y) else None)
+    return out
+
+
+def score_run(run: Path, rows: pd.DataFrame) -> dict:
+    """A trained model's val joint diagnostics (predicting every val window, scoring the positives)."""
+    import torch
+    from omegaconf import OmegaConf
+
+    from benchmark.eval.checkpoint import load_model
+    from benchmark.eval.context import prepare_data, window_dataset
+    from benchmark.eval.evaluate import predict
+
+    cfg = OmegaConf.load(run / "config.yaml")
+    adapter, _ = load_model(run)
+    data = window_dataset(prepare_data(cfg), "val", adapter, cfg)
+    preds, _ = predict(adapter, torch.utils.data.DataLoader(data, batch_size=int(cfg.protocol.eval_batch_size)),
+                       maps_path=None)
+    labels = labels_of(rows)
+    prob = np.stack(preds.set_index("sample_id").loc[rows.sample_id].joint_prob.to_numpy())
+    f1 = evaluate(labels, WindowPredictions(col_prob=np.ones(len(labels.col)), joint_prob=prob), n_boot=0).metrics
+    names = ["+".join(JOINTS[j] for j in group) for group in GROUPS[4]]
+    return {"run": str(run), "val_group_auroc@4": dict(zip(names, group_scores(labels, prob, 4))),
+            **{f"val_f1@{n}": round(float(f1[f"f1@{n}"].value), 4) for n in GROUPS}}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path("data/synth_small"))
     parser.add_argument("--out", type=Path, default=None, help="default: leaderboards/<dataset>/cpu/joint_reference.json")
+    parser.add_argument("--run", type=Path, nargs="+", default=[], help="training folders to score on val instead")
     args = parser.parse_args()
+    missing = [str(r) for r in args.run if not (r / "model.pt").is_file()]
+    if missing:
+        parser.exit(2, f"error: no model.pt in {missing[0]}; --run takes a training folder (the one holding model.pt)\n")
     dataset = open_dataset(args.data)
     split = split_for_dataset(dataset)
-    labels = {subset: positive_labels(dataset.windows, set(split.subset(subset))) for subset in SUBSETS}
+    rows = {subset: positive_rows(dataset.windows, set(split.subset(subset))) for subset in SUBSETS}
+    labels = {subset: labels_of(r) for subset, r in rows.items()}
     if not len(labels["train"].col):
         parser.exit(2, f"error: {args.data} has no positive training window, so F1@N has no reference\n")
+    if args.run:
+        for run in args.run:
+            print(json.dumps(score_run(run, rows["val"])))
+        return
     candidates = [c for r in range(NUM_JOINTS + 1) for c in itertools.combinations(range(NUM_JOINTS), r)]
     train = {c: f1_of(labels["train"], c) for c in candidates}
     record = {"dataset": dataset.name, "dataset_sha256": dataset.dataset_sha256, "split_sha256": split.sha256,

@@ -163,8 +163,12 @@ def test_joint_reference_writes_its_record_and_needs_positive_training_windows(t
     assert record["chosen_on"] == "train" and set(record["reference"]) == {"f1@4", "f1@6", "f1@10"}
     assert all(r[s] is None or 0.0 <= r[s] <= 1.0 for r in record["reference"].values() for s in ("val", "train"))
     reference = _script("joint_reference")
-    monkeypatch.setattr(reference, "positive_labels", lambda windows, sequences: reference.WindowLabels(
-        col=np.zeros(0, np.int64), joint=np.zeros((0, 10), np.int64), sequence=np.zeros(0, str)))
+    monkeypatch.setattr(reference, "positive_rows", lambda windows, sequences: windows.iloc[:0])
     with pytest.raises(SystemExit):
         reference.main()
     assert "has no positive training window, so F1@N has no reference" in capsys.readouterr().err
+
+
+def test_joint_reference_run_needs_a_training_folder(tmp_path):
+    assert f"no model.pt in {tmp_path}; --run takes a training folder" in _refused(
+        "joint_reference.py", "--run", str(tmp_path))

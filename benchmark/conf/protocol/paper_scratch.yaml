@@ -3,8 +3,8 @@
 # measured (protocol=cpu, scripts/recipe.py): AdamW with weight decay, a linear warm-up then
 # cosine decay, the col term weighted 5x, colliding joints 2x (joint term halved), selection by
 # the val col BCE, and more epochs. The lr is the CPU recipe's 1e-3 scaled by its width over this
-# one's (96 / 768, Adam's usual 1/width rule), rounded. UNTESTED ON A GPU: no GPU was available when this was written
-# (leaderboards/runtime.md); scripts/gpu_check.sh runs a few hundred steps of it.
+# one's (96 / 768, Adam's usual 1/width rule), rounded. UNTESTED ON A GPU: no GPU was available
+# when this was written (leaderboards/runtime.md); scripts/gpu_check.sh runs a few hundred steps.
 name: paper_scratch
 size: paper
 image_size: 224
