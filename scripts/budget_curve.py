@@ -42,14 +42,24 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
             m = r["metrics"]
             found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * 100 * 8,
                           "start": start_of(r["training"].get("init")),
+                          "loss": loss_of(result.parents[1] / "config.yaml"),
                           "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
-    unique = {(p["model"], p["start"], p["windows"]): p for p in reversed(found)}   # the first root wins
-    return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["windows"]))
+    unique = {(p["model"], p["start"], p["loss"], p["windows"]): p for p in reversed(found)}   # the first root wins
+    return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["loss"], p["windows"]))
 
 
 def start_of(init: dict | None) -> str:
     """Where a training started: random weights, or the pretrained file (name and sha256 prefix)."""
     return "random weights" if not init else f"{Path(init['path']).name} ({init['sha256'][:8]})"
+
+
+def loss_of(config: Path) -> str:
+    """The loss weights a point trained with, from its training's resolved config (older result files
+    do not carry them; the protocol changed them over time), e.g. ``col 5, joint 1, map 1``."""
+    import yaml
+
+    weights = (yaml.safe_load(config.read_text())["protocol"].get("loss_weights") or {})
+    return ", ".join(f"{k} {v:g}" for k, v in weights.items())
 
 
 def plot(found: list[dict], out: Path) -> None:
@@ -58,9 +68,11 @@ def plot(found: list[dict], out: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
         scale = 100 if key == "col" else 1
-        for (model, start), label in {(p["model"], p["start"]): LABELS[p["model"]] for p in found}.items():
-            pts = [p for p in found if (p["model"], p["start"]) == (model, start)]
+        lines = {(p["model"], p["start"], p["loss"]): LABELS[p["model"]] for p in found}
+        for (model, start, loss), label in lines.items():
+            pts = [p for p in found if (p["model"], p["start"], p["loss"]) == (model, start, loss)]
             label += "" if start == "random weights" else ", shipped backbone"
+            label += f" ({loss})" if len({line[2] for line in lines}) > 1 else ""
             x = [p["windows"] for p in pts]
             y = [p[key]["value"] * scale for p in pts]
             err = [[(p[key]["value"] - p[key]["ci_low"]) * scale for p in pts],
@@ -79,11 +91,11 @@ def plot(found: list[dict], out: Path) -> None:
 
 
 def table(found: list[dict]) -> str:
-    rows = ["| model | start | training windows | Col (%) [95 % CI] | col AUROC [95 % CI] | train s |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| model | start | loss weights | training windows | Col (%) [95 % CI] | col AUROC [95 % CI] | train s |",
+            "|---|---|---|---|---|---|---|"]
     for p in found:
         c, a = p["col"], p["auroc"]
-        rows.append(f"| {LABELS[p['model']]} | {p['start']} | {p['windows']:,} | {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, "
+        rows.append(f"| {LABELS[p['model']]} | {p['start']} | {p['loss']} | {p['windows']:,} | {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, "
                     f"{100 * c['ci_high']:.1f}] | {a['value']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}] | {p['train_s']:.0f} |")
     return "\n".join(rows)
 
