@@ -1,4 +1,10 @@
-"""The floor row: predict the training labels' frequencies and a uniform map, ignoring the input."""
+"""The floor row: the best the training labels allow without looking at the input.
+
+Collision: the training frequency (its 0.5 decision is the majority class, the accuracy floor).
+Joints: the constant joint set with the best F1@4/6/10 on the training positives
+(``benchmark.metrics.reference``): F1@N scores 0.5 decisions, and each joint's frequency is below
+0.5 on synth_small, so frequencies would name no joint and score 0, far under what always naming
+the hands scores. Maps: uniform."""
 from __future__ import annotations
 
 from typing import Any
@@ -9,6 +15,7 @@ from torch import Tensor, nn
 from benchmark.constants import NUM_JOINTS
 from benchmark.contract import AdapterOutput
 from benchmark.errors import BenchmarkError
+from benchmark.metrics.reference import best_constant
 from benchmark.registry import register_adapter
 
 #: Frequencies are clamped away from 0 and 1 so logits stay finite on one-class training sets.
@@ -34,17 +41,18 @@ class Prior(nn.Module):
         self.register_buffer("joint_logits", torch.zeros(NUM_JOINTS))
 
     def fit_labels(self, col: Tensor, joint: Tensor) -> None:
-        """Col frequency over all windows; joint frequencies over positive windows, where the
-        joint term is trained and evaluated (docs/spec.md §2-3)."""
+        """Col frequency over all windows; joints: probability 1 - 1e-4 for the best constant set on
+        the positive windows (where joints are trained and evaluated, docs/spec.md §2-3), 1e-4 for
+        the others (none named without a positive window)."""
         if col.dim() != 1 or joint.shape != (col.shape[0], NUM_JOINTS) or col.numel() == 0:
             raise BenchmarkError(
                 f"adapter 'prior': fit_labels needs col [N] and joint [N, {NUM_JOINTS}] with N > 0, "
                 f"got {list(col.shape)} and {list(joint.shape)}"
             )
-        positive = joint[col > 0.5]
-        joint_freq = positive.float().mean(0) if len(positive) else joint.float().mean(0)
+        named = torch.full((NUM_JOINTS,), _EPS)
+        named[list(best_constant(joint[col > 0.5].round().to(torch.int64).numpy()))] = 1 - _EPS
         self.col_logit.copy_(torch.logit(col.float().mean().clamp(_EPS, 1 - _EPS)))
-        self.joint_logits.copy_(torch.logit(joint_freq.clamp(_EPS, 1 - _EPS)))
+        self.joint_logits.copy_(torch.logit(named))
 
     def forward(self, frames: Tensor) -> AdapterOutput:
         b = frames.shape[0]

@@ -1,11 +1,12 @@
 """The input-blind reference for F1@N: one constant joint set, chosen on the training labels.
 
 F1@N thresholds each joint at 0.5 (docs/metrics.md), and on synth_small no joint collides in more
-than about a third of the positive windows, so the frequency prior predicts no joint and scores 0.
-The best input-blind predictor instead always names the same joints. For each N this script tries
-every one of the 2^10 constant joint sets on the **training** positives (``benchmark.metrics``'s own
-F1@N, so the definition is the tables'), keeps the best, and scores it on val and both test subsets
-(nothing is chosen on them). A model's F1@N is worth reading against this number:
+than about a third of the positive windows, so predicting each joint's frequency names no joint and
+scores 0. The best input-blind predictor instead always names the same joints. For each N this
+script tries every one of the 2^10 constant joint sets on the **training** positives
+(``benchmark.metrics.reference``; the ``prior`` row predicts the set best over all three N), keeps
+the best, and scores it with the tables' own ``evaluate`` on val and both test subsets (nothing is
+chosen on them). A model's F1@N is worth reading against this number:
 
     .venv/bin/python scripts/joint_reference.py            # writes leaderboards/<data>/cpu/joint_reference.json
 
@@ -16,7 +17,6 @@ F1@N at 0.5, beside the reference's val F1@N.
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 from pathlib import Path
 
@@ -28,6 +28,7 @@ from benchmark.constants import GROUPS, JOINTS, NUM_JOINTS, SUBSETS
 from benchmark.data.format import open_dataset
 from benchmark.data.splits import split_for_dataset
 from benchmark.metrics.core import WindowLabels, WindowPredictions, evaluate
+from benchmark.metrics.reference import best_constant
 
 
 def positive_rows(windows: pd.DataFrame, sequences: set[str]) -> pd.DataFrame:
@@ -100,12 +101,10 @@ def main() -> None:
         for run in args.run:
             print(json.dumps(score_run(run, rows["val"])))
         return
-    candidates = [c for r in range(NUM_JOINTS + 1) for c in itertools.combinations(range(NUM_JOINTS), r)]
-    train = {c: f1_of(labels["train"], c) for c in candidates}
     record = {"dataset": dataset.name, "dataset_sha256": dataset.dataset_sha256, "split_sha256": split.sha256,
               "chosen_on": "train", "reference": {}}
     for n in GROUPS:
-        best = max(candidates, key=lambda c: (train[c][n], -len(c)))
+        best = best_constant(labels["train"].joint, n)
         record["reference"][f"f1@{n}"] = {
             "joints": [JOINTS[j] for j in best],
             "groups": [[JOINTS[j] for j in group] for group in GROUPS[n] if set(group) & set(best)],

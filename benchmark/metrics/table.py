@@ -54,7 +54,7 @@ def _div(num: np.ndarray, den: np.ndarray, *, zero: float = np.nan) -> np.ndarra
     return np.where(den > 0, num / np.where(den > 0, den, 1.0), zero)
 
 
-def _prf(kind: str, tp: np.ndarray, fp: np.ndarray, fn: np.ndarray) -> np.ndarray:
+def prf(kind: str, tp: np.ndarray, fp: np.ndarray, fn: np.ndarray) -> np.ndarray:
     """Precision, recall or F1 from counts, 0 on 0/0 (``zero_division=0``)."""
     if kind == "prec":
         return _div(tp, tp + fp, zero=0.0)
@@ -97,7 +97,7 @@ class Windows:
         key = ("prf", n, kind)
         if key not in self._cache:
             tp, fp, fn = (self.counts(n, c).sum(axis=1).astype(np.float64) for c in ("tp", "fp", "fn"))
-            self._cache[key] = _prf(kind, tp, fp, fn)
+            self._cache[key] = prf(kind, tp, fp, fn)
         return self._cache[key]
 
     @cached_property
@@ -162,12 +162,12 @@ def _ece_gap(w: Windows) -> np.ndarray:
 
 def _group_statistics(n: int) -> tuple[Statistic, ...]:
     counts = tuple(Statistic(name=f"{c}@{n}", per_window=partial(Windows.counts, n=n, which=c)) for c in ("tp", "fp", "fn"))
-    prf = tuple(
+    scores = tuple(
         Statistic(name=f"{prefix}{kind}@{n}", per_window=lambda w, kind=kind, keep=keep: w.prf(n, kind) * keep(w))
         for kind in ("prec", "rec", "f1")
         for prefix, keep in (("", lambda w: w.col), (GATED, lambda w: w.gate_open))
     )
-    return counts + prf
+    return counts + scores
 
 
 def _kl(w: Windows) -> KLTerms:
@@ -196,12 +196,12 @@ def _samples(view: View, *, n: int, kind: str, prefix: str = "") -> np.ndarray:
 
 def _micro(view: View, *, n: int, kind: str) -> np.ndarray:
     tp, fp, fn = (view(f"{c}@{n}").sum(axis=-1) for c in ("tp", "fp", "fn"))
-    return np.where(view("pos") > 0, _prf(kind, tp, fp, fn), np.nan)
+    return np.where(view("pos") > 0, prf(kind, tp, fp, fn), np.nan)
 
 
 def _macro(view: View, *, n: int, kind: str) -> np.ndarray:
     tp, fp, fn = (view(f"{c}@{n}") for c in ("tp", "fp", "fn"))
-    return np.where(view("pos") > 0, _prf(kind, tp, fp, fn).mean(axis=-1), np.nan)
+    return np.where(view("pos") > 0, prf(kind, tp, fp, fn).mean(axis=-1), np.nan)
 
 
 def _auroc_from_hist(view: View) -> np.ndarray:
