@@ -12,7 +12,7 @@ chosen on them). A model's F1@N is worth reading against this number:
 
 ``--run FOLDER`` (a training folder, the one holding ``model.pt``) instead scores that model on
 **val** only: per-group AUROC among positive windows (does the joint head rank body parts?) and
-F1@N at 0.5, beside the reference's val F1@N.
+F1@N at 0.5, to read against the reference's val F1@N.
 """
 from __future__ import annotations
 
@@ -79,7 +79,7 @@ def score_run(run: Path, rows: pd.DataFrame) -> dict:
     f1 = evaluate(labels, WindowPredictions(col_prob=np.ones(len(labels.col)), joint_prob=prob), n_boot=0).metrics
     names = ["+".join(JOINTS[j] for j in group) for group in GROUPS[4]]
     return {"run": str(run), "val_group_auroc@4": dict(zip(names, group_scores(labels, prob, 4))),
-            **{f"val_f1@{n}": round(float(f1[f"f1@{n}"].value), 4) for n in GROUPS}}
+            **{f"val_f1@{n}": None if f1[f"f1@{n}"] is None else round(float(f1[f"f1@{n}"].value), 4) for n in GROUPS}}
 
 
 def main() -> None:
