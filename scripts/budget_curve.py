@@ -65,7 +65,7 @@ def loss_of(config: Path) -> str:
 def plot(found: list[dict], out: Path) -> None:
     from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
         scale = 100 if key == "col" else 1
         lines = {(p["model"], p["start"], p["loss"]): LABELS[p["model"]] for p in found}
@@ -85,8 +85,9 @@ def plot(found: list[dict], out: Path) -> None:
         ax.set_xlabel("training windows seen (1x = protocol cpu)")
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
+    # One legend under both panels: the labels (model, start, loss weights) are too long for a panel.
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.2, 1, 1))
     save_png(fig, out)
 
 
