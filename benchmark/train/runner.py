@@ -174,7 +174,11 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
                               "protocol": cfg.protocol.name, "init": init_record}
     if not getattr(adapter, "trainable", True):
         targets = window_dataset(context, "train", adapter, cfg).targets()
-        adapter.fit_labels(torch.from_numpy(targets["col"]), torch.from_numpy(targets["joint"]))
+        from benchmark.metrics.reference import best_constant
+
+        positives = targets["joint"][targets["col"] > 0.5]
+        adapter.fit_labels(torch.from_numpy(targets["col"]), torch.from_numpy(targets["joint"]),
+                           named_joints=best_constant(positives))
         record.update(best_epoch=None, best_val_loss=None, epochs=0)
     else:
         proto = cfg.protocol

@@ -97,25 +97,21 @@ def test_wrong_frames_shape(name):
         model(torch.zeros(2, 6, NUM_FRAMES, 3, S, S))
 
 
-def test_prior_fits_col_frequency_and_the_best_constant_joints():
+def test_prior_fits_col_frequency_and_names_the_joints_it_is_given():
     model = build_adapter("prior", views="all", image_size=S)
     assert model.trainable is False and not list(model.parameters())
-    col = torch.tensor([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
-    joint = torch.zeros(6, 10)
-    joint[0, 3] = joint[1, 3] = joint[2, 4] = 1.0  # left hand in 2 of 3 positives, right hand in 1
-    joint[3:, 5] = 1.0  # joints on negative windows do not count
-    model.fit_labels(col, joint)
+    col = torch.tensor([1.0, 1.0, 0.0, 0.0])
+    model.fit_labels(col, torch.zeros(4, 10), named_joints=(3, 4))
     out = model(frames_for(model))
     torch.testing.assert_close(out.col_logit.sigmoid(), torch.full((2,), 0.5))
-    named = (out.joint_logits.sigmoid()[0] >= 0.5).nonzero().flatten().tolist()
-    assert named == [3]  # F1@10 (2/3) and F1@4/6 favour naming the left hand alone
+    assert (out.joint_logits.sigmoid()[0] >= 0.5).nonzero().flatten().tolist() == [3, 4]
     assert out.joint_logits.sigmoid()[0, 5] == pytest.approx(1e-4, rel=1e-3)
     assert torch.all(out.map_logits == 0)  # uniform after the harness's softmax
-    model.fit_labels(torch.zeros(2), torch.ones(2, 10))  # no positive window: no joint named
-    assert not bool((model(frames_for(model)).joint_logits.sigmoid() >= 0.5).any())
+    with pytest.raises(BenchmarkError, match=r"named_joints must be joint indices in \[0, 10\), got 10"):
+        model.fit_labels(col, torch.zeros(4, 10), named_joints=(3, 10))
 
 
 def test_prior_fit_labels_rejects_bad_shapes():
     model = build_adapter("prior", image_size=S)
     with pytest.raises(BenchmarkError, match=r"fit_labels needs col \[N\] and joint \[N, 10\].*got \[3\] and \[3, 9\]"):
-        model.fit_labels(torch.zeros(3), torch.zeros(3, 9))
+        model.fit_labels(torch.zeros(3), torch.zeros(3, 9), named_joints=())
