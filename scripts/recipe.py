@@ -73,7 +73,8 @@ VARIANTS.update({
     # ... with the joint term halved, so its share of the backbone's gradient stays about as before.
     "shipped_jointpos2_joint0.5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 2.0, "joint": 0.5},
     "shipped_jointpos3_joint0.5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 3.0, "joint": 0.5},
-    # The 4x longer pretraining (12,000 steps) that ships now, and the joint term's weight on top of it.
+    # The 4x longer pretraining (12,000 steps, measured as the shipped file; not shipped: docs/protocol.md)
+    # and the joint term's weight on top of it.
     "shipped12k": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K},
     "shipped12k_joint5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K, "joint": 5.0},
 })
@@ -88,9 +89,8 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.limit_val_batches={v['val_batches']}", f"protocol.loss_weights.col={v['col']}",
            f"protocol.loss_weights.joint={v['joint']}", f"protocol.optimizer.lr={v['lr']}",
            f"protocol.max_epochs={v['epochs']}", f"protocol.pretrained={str(v['pretrained']).lower()}",
-           *(f"+model.options.{k}={x}" for k, x in v["size"].items()),
-           # Only where set, so the variants before this lever keep their protocol (and its hash).
-           *([f"++protocol.loss_weights.joint_pos={v['joint_pos']}"] if v["joint_pos"] != 1.0 else [])]
+           f"protocol.loss_weights.joint_pos={v['joint_pos']}",
+           *(f"+model.options.{k}={x}" for k, x in v["size"].items())]
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 

@@ -172,3 +172,16 @@ def test_joint_reference_writes_its_record_and_needs_positive_training_windows(t
 def test_joint_reference_run_needs_a_training_folder(tmp_path):
     assert f"no model.pt in {tmp_path}; --run takes a training folder" in _refused(
         "joint_reference.py", "--run", str(tmp_path))
+
+
+def test_recipe_variants_spell_out_every_lever_the_protocol_sets():
+    """A variant names the same training whatever protocol=cpu's defaults become (joint_pos is 2 there now)."""
+    from hydra import compose, initialize_config_module
+
+    recipe = _script("recipe")
+    with initialize_config_module("benchmark.conf", version_base="1.3"):
+        final = compose("config", overrides=recipe.overrides_for("final", "copilot_3d_st", "root"))
+        joint = compose("config", overrides=recipe.overrides_for("shipped_jointpos2_joint0.5", "time2col", "root"))
+    assert dict(final.protocol.loss_weights) == {"col": 5.0, "joint": 1.0, "map": 1.0, "joint_pos": 1.0}
+    assert final.protocol.pretrained is False
+    assert dict(joint.protocol.loss_weights) == {"col": 5.0, "joint": 0.5, "map": 1.0, "joint_pos": 2.0}
