@@ -2,9 +2,9 @@
 
 Collision: the training frequency (its 0.5 decision is the majority class, the accuracy floor).
 Joints: the constant joint set with the best F1@4/6/10 on the training positives, which the
-runner finds (``benchmark.metrics.reference``) and hands over: F1@N scores 0.5 decisions, and each joint's frequency is below
-0.5 on synth_small, so frequencies would name no joint and score 0, far under what always naming
-the hands scores. Maps: uniform."""
+runner finds (``benchmark.metrics.reference``) and hands over as ``named_joints``: F1@N scores
+0.5 decisions, and each joint's frequency is below 0.5 on synth_small, so frequencies would name
+no joint and score 0, far under what always naming the hands scores. Maps: uniform."""
 from __future__ import annotations
 
 from collections.abc import Sequence

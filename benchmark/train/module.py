@@ -47,9 +47,9 @@ class CollisionModule(L.LightningModule):
     def _step(self, batch: dict[str, Any], stage: str) -> tuple[torch.Tensor, AdapterOutput]:
         frames = batch["frames"]
         out = self.adapter(frames)
-        # Every batch is checked (about 0.5 ms against a step's ~100 ms): a wrong shape or a NaN in a
-        # later batch — a map of a window the loss never reads, the last short batch — is one line
-        # naming the adapter, not a silently skewed curve or a failure deep in a loss.
+        # Every batch is checked, as evaluation checks every batch (0.2 % of predict's time,
+        # docs/protocol.md "Evaluation speed"): a wrong shape or a NaN in a later batch — a map of a
+        # window the loss never reads, the last short batch — is one line naming the adapter.
         validate_output(out, adapter_name=self.adapter_name, batch_size=frames.shape[0],
                         num_views=frames.shape[1], num_frames=frames.shape[2],
                         image_size=self.image_size, expects_map=bool(self.adapter.predicts_map))
