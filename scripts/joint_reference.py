@@ -27,6 +27,7 @@ from benchmark.atomic import atomic_write_json
 from benchmark.constants import GROUPS, JOINTS, NUM_JOINTS, SUBSETS
 from benchmark.data.format import open_dataset
 from benchmark.data.splits import split_for_dataset
+from benchmark.metrics import group_any
 from benchmark.metrics.core import WindowLabels, WindowPredictions, evaluate
 from benchmark.metrics.reference import best_constant
 
@@ -41,21 +42,33 @@ def labels_of(rows: pd.DataFrame) -> WindowLabels:
     return WindowLabels(col=np.ones(len(rows), dtype=np.int64), joint=joint, sequence=rows.sequence_id.to_numpy())
 
 
+def f1_at(labels: WindowLabels, joint_prob: np.ndarray) -> dict[int, float | None]:
+    """F1@N of ``joint_prob`` on the positive windows of ``labels`` (the tables' ``evaluate``);
+    None without positives."""
+    preds = WindowPredictions(col_prob=np.ones(len(labels.col)), joint_prob=joint_prob)
+    metrics = evaluate(labels, preds, n_boot=0).metrics
+    return {n: None if metrics[f"f1@{n}"] is None else float(metrics[f"f1@{n}"].value) for n in GROUPS}
+
+
 def f1_of(labels: WindowLabels, joints: tuple[int, ...]) -> dict[int, float | None]:
-    """F1@N of always predicting ``joints`` (probability 1) and no other joint; None without positives."""
+    """F1@N of always predicting ``joints`` (probability 1) and no other joint."""
     prob = np.zeros((len(labels.col), NUM_JOINTS))
     prob[:, list(joints)] = 1.0
-    metrics = evaluate(labels, WindowPredictions(col_prob=np.ones(len(labels.col)), joint_prob=prob), n_boot=0).metrics
-    return {n: None if metrics[f"f1@{n}"] is None else float(metrics[f"f1@{n}"].value) for n in GROUPS}
+    return f1_at(labels, prob)
+
+
+def _rounded(value: float | None, digits: int = 4) -> float | None:
+    return None if value is None else round(value, digits)
 
 
 def group_scores(labels: WindowLabels, joint_prob: np.ndarray, n: int) -> list[float | None]:
     """AUROC of each group's any-member probability (max over members) among positive windows."""
     from sklearn.metrics import roc_auc_score
 
+    truth = group_any(labels.joint.astype(bool), n)
     out = []
-    for group in GROUPS[n]:
-        y, p = labels.joint[:, list(group)].max(1), joint_prob[:, list(group)].max(1)
+    for i, group in enumerate(GROUPS[n]):
+        y, p = truth[:, i], joint_prob[:, list(group)].max(1)
         out.append(round(float(roc_auc_score(y, p)), 3) if 0 < y.sum() < len(y) else None)
     return out
 
@@ -76,10 +89,20 @@ def score_run(run: Path, rows: pd.DataFrame) -> dict:
                        maps_path=None)
     labels = labels_of(rows)
     prob = np.stack(preds.set_index("sample_id").loc[rows.sample_id].joint_prob.to_numpy())
-    f1 = evaluate(labels, WindowPredictions(col_prob=np.ones(len(labels.col)), joint_prob=prob), n_boot=0).metrics
-    names = ["+".join(JOINTS[j] for j in group) for group in GROUPS[4]]
-    return {"run": str(run), "val_group_auroc@4": dict(zip(names, group_scores(labels, prob, 4))),
-            **{f"val_f1@{n}": None if f1[f"f1@{n}"] is None else round(float(f1[f"f1@{n}"].value), 4) for n in GROUPS}}
+    return {"run": str(run), "val_group_auroc@4": dict(zip(_group_names(4), group_scores(labels, prob, 4))),
+            **{f"val_f1@{n}": _rounded(v) for n, v in f1_at(labels, prob).items()}}
+
+
+def _group_names(n: int) -> list[str]:
+    return ["+".join(JOINTS[j] for j in group) for group in GROUPS[n]]
+
+
+def train_rates(labels: WindowLabels) -> dict[str, dict[str, float]]:
+    """How often each joint, and each group at N = 4, collides in the positive training windows:
+    why frequencies never reach 0.5 while one group does."""
+    joint = labels.joint.astype(bool)
+    return {"joints": {name: round(float(r), 3) for name, r in zip(JOINTS, joint.mean(0))},
+            "groups@4": {name: round(float(r), 3) for name, r in zip(_group_names(4), group_any(joint, 4).mean(0))}}
 
 
 def main() -> None:
@@ -102,13 +125,13 @@ def main() -> None:
             print(json.dumps(score_run(run, rows["val"])))
         return
     record = {"dataset": dataset.name, "dataset_sha256": dataset.dataset_sha256, "split_sha256": split.sha256,
-              "chosen_on": "train", "reference": {}}
+              "chosen_on": "train", "train_rates": train_rates(labels["train"]), "reference": {}}
     for n in GROUPS:
         best = best_constant(labels["train"].joint, n)
         record["reference"][f"f1@{n}"] = {
             "joints": [JOINTS[j] for j in best],
             "groups": [[JOINTS[j] for j in group] for group in GROUPS[n] if set(group) & set(best)],
-            **{subset: None if (v := f1_of(labels[subset], best)[n]) is None else round(v, 4) for subset in SUBSETS}}
+            **{subset: _rounded(f1_of(labels[subset], best)[n]) for subset in SUBSETS}}
     out = args.out or Path("leaderboards") / dataset.name / "cpu" / "joint_reference.json"
     atomic_write_json(out, record)
     print(json.dumps(record["reference"], indent=1))
