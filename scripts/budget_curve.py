@@ -69,10 +69,11 @@ def plot(found: list[dict], out: Path) -> None:
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
         scale = 100 if key == "col" else 1
         lines = {(p["model"], p["start"], p["loss"]): LABELS[p["model"]] for p in found}
+        several = len({line[2] for line in lines}) > 1   # name the loss weights only where they differ
         for (model, start, loss), label in lines.items():
             pts = [p for p in found if (p["model"], p["start"], p["loss"]) == (model, start, loss)]
             label += "" if start == "random weights" else ", shipped backbone"
-            label += f" ({loss})" if len({line[2] for line in lines}) > 1 else ""
+            label += f" ({loss})" if several else ""
             x = [p["windows"] for p in pts]
             y = [p[key]["value"] * scale for p in pts]
             err = [[(p[key]["value"] - p[key]["ci_low"]) * scale for p in pts],

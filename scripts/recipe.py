@@ -94,10 +94,11 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 
-def check_backbone(variant: str, shipped: Path) -> None:
-    """Refuse a variant measured with another shipped backbone than the one in this checkout."""
+def check_backbone(variant: str, shipped: Path | None) -> None:
+    """Refuse a variant measured with another shipped backbone than the one in this checkout
+    (``shipped``: the adapter's ``SHIPPED_INIT``; None where it ships none and starts at random)."""
     want = {**OLD, **VARIANTS[variant]}["backbone"]
-    if want is None:
+    if want is None or shipped is None:
         return
     from benchmark.train.pretrained import file_sha256
 
@@ -119,10 +120,9 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     from benchmark.eval.context import prepare_data
     from benchmark.train.runner import run_paths, train_or_reuse
 
-    from baselines.common import TransformerAdapter
+    from benchmark.registry import get_adapter_factory
 
-    if model != "time2col":
-        check_backbone(variant, TransformerAdapter.SHIPPED_INIT)
+    check_backbone(variant, getattr(get_adapter_factory(model), "SHIPPED_INIT", None))
     tag = f"{model}-{views or 'default'}__{variant}"
     with initialize_config_module("benchmark.conf", version_base="1.3"):
         cfg = compose("config", overrides=[*overrides_for(variant, model, views), f"paths.runs={runs / tag}"])

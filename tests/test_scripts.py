@@ -125,6 +125,7 @@ def test_recipe_refuses_a_variant_measured_with_another_shipped_backbone(tmp_pat
     current, other = ("shipped12k", "shipped") if have == recipe.BACKBONE_12K else ("shipped", "shipped12k")
     recipe.check_backbone(current, shipped)
     recipe.check_backbone("final", tmp_path / "gone.pyth")  # from scratch: no backbone to check
+    recipe.check_backbone(other, None)  # an adapter that ships no backbone (Time2Col) starts at random
     with pytest.raises(SystemExit, match=rf"variant '{other}' was measured with the shipped backbone "
                                          rf"{recipe.VARIANTS[other]['backbone']}, but .* is {have}"):
         recipe.check_backbone(other, shipped)
