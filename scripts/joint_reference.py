@@ -30,16 +30,12 @@ from benchmark.data.splits import split_for_dataset
 from benchmark.metrics import group_any
 from benchmark.metrics.core import WindowLabels, WindowPredictions, evaluate
 from benchmark.metrics.reference import best_constant
+from benchmark.results.scoring import label_arrays
 
 
 def positive_rows(windows: pd.DataFrame, sequences: set[str]) -> pd.DataFrame:
     """The positive windows of ``sequences`` (F1@N scores only those)."""
     return windows[windows.sequence_id.isin(sequences) & (windows.col == 1)]
-
-
-def labels_of(rows: pd.DataFrame) -> WindowLabels:
-    joint = np.stack(rows.joint.to_numpy()).astype(np.int64) if len(rows) else np.zeros((0, NUM_JOINTS), np.int64)
-    return WindowLabels(col=np.ones(len(rows), dtype=np.int64), joint=joint, sequence=rows.sequence_id.to_numpy())
 
 
 def f1_at(labels: WindowLabels, joint_prob: np.ndarray) -> dict[int, float | None]:
@@ -87,7 +83,7 @@ def score_run(run: Path, rows: pd.DataFrame) -> dict:
     data = window_dataset(prepare_data(cfg), "val", adapter, cfg)
     preds, _ = predict(adapter, torch.utils.data.DataLoader(data, batch_size=int(cfg.protocol.eval_batch_size)),
                        maps_path=None)
-    labels = labels_of(rows)
+    labels = label_arrays(rows)
     prob = np.stack(preds.set_index("sample_id").loc[rows.sample_id].joint_prob.to_numpy())
     return {"run": str(run), "val_group_auroc@4": dict(zip(_group_names(4), group_scores(labels, prob, 4))),
             **{f"val_f1@{n}": _rounded(v) for n, v in f1_at(labels, prob).items()}}
@@ -117,7 +113,7 @@ def main() -> None:
     dataset = open_dataset(args.data)
     split = split_for_dataset(dataset)
     rows = {subset: positive_rows(dataset.windows, set(split.subset(subset))) for subset in SUBSETS}
-    labels = {subset: labels_of(r) for subset, r in rows.items()}
+    labels = {subset: label_arrays(r) for subset, r in rows.items()}
     if not len(labels["train"].col):
         parser.exit(2, f"error: {args.data} has no positive training window, so F1@N has no reference\n")
     if args.run:
