@@ -1,8 +1,10 @@
 # The default protocol: sized so that every training behind Tables 1 and 2 on synth_small
-# (8 trainings, each evaluated on both splits) fits in about 90 minutes on a 2-core CPU.
+# (8 trainings, each evaluated on both splits) fits in 120 minutes on a 2-core CPU.
 # Each epoch draws 100 random batches of the training subset (800 windows), so a training
-# sees 4,800 windows (about 1.1 passes over synth_small's 4,392 training windows); after every
+# sees 9,600 windows (about 2.2 passes over synth_small's 4,392 training windows); after every
 # epoch the whole val subset is scored (loss terms, col AUROC, Col, F1@4) for selection and curves.
+# 12 epochs, not 6: twice the budget raised the paper's model's val col AUROC 0.806 -> 0.852 and
+# Time2Col's 0.923 -> 0.945 (docs/protocol.md, "The budget").
 # Inputs are standardised inside the adapters (baselines.common.INPUT_STATS).
 # fp32 eager (bf16 autocast is far slower on CPUs without AMX).
 name: cpu
@@ -15,7 +17,7 @@ pretrained: shipped
 image_size: 64
 batch_size: 8
 eval_batch_size: 32
-max_epochs: 6
+max_epochs: 12
 limit_train_batches: 100
 limit_val_batches: 1.0
 heatmap_sigma: 2.0
