@@ -1,9 +1,9 @@
 """How far the CPU numbers are from convergence: test Col and col AUROC against training budget.
 
 Each point is a full ``copilot-bench run`` under ``protocol=cpu`` with ``max_epochs`` scaled
-(1x = the protocol's 6 epochs of 100 batches = 4,800 training windows), in its own runs root
-(``--runs/<k>x``) so the committed protocol's runs are untouched; finished points are reused, so
-an interrupted campaign continues. The 1x point can be the leaderboard's own run (``--base-runs``).
+(1x = the protocol's own ``max_epochs``, read from its config), in its own runs root named by its
+epochs (``--runs/<n>ep``) so the committed protocol's runs are untouched and a point keeps its folder
+when the protocol's budget changes; finished points are reused, so an interrupted campaign continues. The 1x point can be the leaderboard's own run (``--base-runs``).
 Selection stays on val (the protocol's monitor); the test numbers are only reported.
 
     .venv/bin/python scripts/budget_curve.py --model copilot_4d_stv_full --factors 1 2 4
@@ -25,14 +25,15 @@ VIEWS = {"copilot_4d_stv_full": "all", "time2col": "root"}
 def run_point(model: str, factor: float, *, runs: Path, base_runs: Path | None, epochs: int) -> None:
     """One point; 1x with ``base_runs`` is the committed protocol's own run there (reused when finished)."""
     base = factor == 1 and base_runs is not None
-    budget = [] if base else [f"protocol.max_epochs={round(epochs * factor)}"]
+    n = round(epochs * factor)
+    budget = [] if base else [f"protocol.max_epochs={n}"]
     cli(["run", f"model={model}", f"model.views={VIEWS[model]}", f"split={SPLIT}", "protocol=cpu", *budget,
-         f"paths.runs={base_runs if base else runs / f'{factor:g}x'}"])
+         f"paths.runs={base_runs if base else runs / f'{n}ep'}"])
 
 
 def points(runs: Path, base_runs: list[Path]) -> list[dict]:
     found = []
-    roots = [*(sorted(runs.glob("*x")) if runs.exists() else []), *base_runs]
+    roots = [*(sorted(runs.glob("*ep")) if runs.exists() else []), *base_runs]
     for root in roots:
         for result in sorted(root.rglob(f"{SPLIT}/result.json")):
             r = json.loads(result.read_text())
@@ -46,6 +47,15 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
                           "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
     unique = {(p["model"], p["start"], p["loss"], p["windows"]): p for p in reversed(found)}   # the first root wins
     return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["loss"], p["windows"]))
+
+
+def protocol_epochs() -> int:
+    """``max_epochs`` of the shipped ``cpu`` protocol: the budget the factors multiply."""
+    import yaml
+
+    import benchmark
+
+    return int(yaml.safe_load((Path(benchmark.__file__).parent / "conf/protocol/cpu.yaml").read_text())["max_epochs"])
 
 
 def start_of(init: dict | None) -> str:
@@ -106,7 +116,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", choices=sorted(LABELS))
     parser.add_argument("--factors", type=float, nargs="*", default=[])
-    parser.add_argument("--epochs", type=int, default=6, help="the protocol's max_epochs (the 1x point)")
+    parser.add_argument("--epochs", type=int, default=protocol_epochs(),
+                        help="the 1x point's max_epochs (default: protocol cpu's)")
     parser.add_argument("--runs", type=Path, default=Path("runs-budget"))
     parser.add_argument("--base-runs", type=Path, nargs="+", default=[Path("runs")],
                         help="runs roots of 1x points (the first is where a new 1x point trains)")

@@ -66,6 +66,19 @@ def test_budget_curve_names_an_unknown_model():
     assert "invalid choice: 'vit'" in _refused("budget_curve.py", "--model", "vit")
 
 
+def test_budget_curve_scales_the_cpu_protocols_own_epochs(monkeypatch, tmp_path):
+    """The 1x point is the shipped protocol's budget (it was a hard-coded 6 after the protocol moved on),
+    and each point trains in a folder named by its epochs, so a changed budget never reuses another's."""
+    from benchmark.conf import compose_option
+
+    script = _script("budget_curve")
+    assert script.protocol_epochs() == int(compose_option("protocol", "cpu")["max_epochs"])
+    calls = []
+    monkeypatch.setattr(script, "cli", calls.append)
+    script.run_point("time2col", 2, runs=tmp_path, base_runs=None, epochs=12)
+    assert "protocol.max_epochs=24" in calls[0] and f"paths.runs={tmp_path / '24ep'}" in calls[0]
+
+
 def _script(name: str):
     """scripts/<name>.py as a module, called in-process (a subprocess would re-import torch)."""
     import importlib.util
