@@ -35,6 +35,9 @@ from benchmark.results.schema import RESULT_FILE, SPLIT_TITLE, SPLITS, ResultRec
 
 PAPER_REFERENCE = "paper_reference.csv"
 PRIOR_MODEL = "prior"
+#: Why the prior's joint scores are a floor, not a model's (its F1 beats every model on synth_small).
+PRIOR_NOTE = ("Prior (floor): input-blind; its Col is the majority class, its joint columns always name the "
+              "joint set with the best training F1@4/6/10 (docs/metrics.md, Reading F1@N).")
 MISSING = "—"
 UNDEFINED = "n/a"
 SPLIT_SHORT: dict[str, str] = {"unseen_motions": "M", "unseen_scenes": "M&S"}
@@ -331,6 +334,7 @@ def _preamble(spec: TableSpec, records: list[ResultRecord]) -> list[str]:
         "Cells: value [95 % sequence-bootstrap interval]; Col, Prec, Rec, F1 in %, KL raw. "
         f"{paper}{MISSING} = no result, {UNDEFINED} = undefined. "
         "Wall s = train + eval seconds of the run.",
+        *([PRIOR_NOTE] if any(r.model.name == PRIOR_MODEL for r in records) else []),
         *([spec.note] if spec.note else []),
     ]
 

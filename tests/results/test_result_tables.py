@@ -68,6 +68,16 @@ def test_golden_markdown_latex_csv(runs: list[Path], tmp_path: Path) -> None:
     assert "supp_base_prec,time2col-root-rgb-map,unseen_scenes,prec@4,,,,47.7,," in rows
 
 
+def test_the_prior_note_comes_with_a_prior_row(runs: list[Path], tmp_path: Path) -> None:
+    """The prior's F1 beats every model on synth_small: a table showing it says it is input-blind."""
+    from benchmark.results.tables import PRIOR_NOTE
+
+    build_tables(runs, tmp_path / "with")
+    build_tables([p for p in runs if "prior" not in p.parent.name], tmp_path / "without")
+    assert PRIOR_NOTE in (tmp_path / "with" / "synth-tiny" / "cpu" / "table1.md").read_text()
+    assert PRIOR_NOTE not in (tmp_path / "without" / "synth-tiny" / "cpu" / "table1.md").read_text()
+
+
 def test_output_is_deterministic(runs: list[Path], tmp_path: Path) -> None:
     first = {p.name: p.read_bytes() for p in build_tables(runs, tmp_path / "a")}
     second = {p.name: p.read_bytes() for p in build_tables(list(reversed(runs)), tmp_path / "b")}
