@@ -28,6 +28,10 @@ from benchmark.errors import BenchmarkError, unknown_name
 GROUPS = ("data", "model", "split", "protocol", "trainer", "experiment", "paths")
 #: Sections whose keys are free (adapter keyword arguments): a new key needs Hydra's ``+``, added here.
 FREE_FORM = ("model.options",)
+#: Documented protocol keys a protocol file may leave out (each has a default, docs/protocol.md):
+#: setting one where it is absent adds it, as ``model.options`` entries are added.
+OPTIONAL_KEYS = ("protocol.pretrained", "protocol.optimizer.decay_all", "protocol.optimizer.init_lr_scale",
+                 "protocol.loss_weights.joint_pos")
 #: Commands that build a Lightning Trainer from ``trainer.*`` (only they import Lightning to check it).
 TRAINING_COMMANDS = ("run", "validate")
 #: Largest seed Lightning's ``seed_everything`` takes (beyond it, it silently draws a random seed).
@@ -95,7 +99,8 @@ def _lookup(tree: Mapping[str, Any], key: str) -> tuple[str, Any, str | None]:
 
 def check_overrides(args: Sequence[str]) -> list[str]:
     """Refuse overrides that do not parse or name no setting; returns ``args`` with ``+`` added to new
-    keys of a free-form section (``model.options.dim=64``), which Hydra would otherwise refuse."""
+    keys of a free-form section (``model.options.dim=64``) and to optional protocol keys a protocol
+    leaves out (``OPTIONAL_KEYS``), which Hydra would otherwise refuse."""
     parsed = _parse(args)
     keys = [(arg, o) for arg, o in parsed
             if not o.key_or_group.startswith(("hydra.", "hydra/")) and o.key_or_group != "hydra"
@@ -114,13 +119,14 @@ def check_overrides(args: Sequence[str]) -> list[str]:
                 raise BenchmarkError(f"{arg!r}: {key} is already set; set it without '+': {arg[1:]}")
             continue
         section = node if isinstance(node, Mapping) else None
-        free = any(prefix == f or prefix.startswith(f + ".") for f in FREE_FORM)
+        free = any(prefix == f or prefix.startswith(f + ".") for f in FREE_FORM) or key in OPTIONAL_KEYS
         if free and section is not None and not o.is_delete():
             if not (o.is_add() or o.is_force_add()):
                 added.add(arg)
             continue
         where = f"{prefix}." if prefix else ""
         choices = [f"{where}{k}" for k in (section or {})]
+        choices += [k for k in OPTIONAL_KEYS if k.rpartition(".")[0] == prefix and k not in choices]
         raise unknown_name("setting", key, choices, limit=40)
     return [f"+{a}" if a in added else a for a in args]
 
@@ -232,7 +238,8 @@ SETTINGS: dict[str, Check] = {
     "protocol.max_epochs": integer(1), "protocol.limit_train_batches": batches, "protocol.limit_val_batches": batches,
     "protocol.heatmap_sigma": number(0.0), "protocol.num_workers": integer(0),
     "protocol.optimizer.lr": number(0.0, above=True), "protocol.optimizer.weight_decay": number(0.0),
-    "protocol.optimizer.momentum": number(0.0, below=1.0),
+    "protocol.optimizer.momentum": number(0.0, below=1.0), "protocol.optimizer.decay_all": boolean,
+    "protocol.optimizer.init_lr_scale": number(0.0, above=True),
     "protocol.scheduler.milestones": milestones, "protocol.scheduler.gamma": number(0.0, above=True),
     "protocol.scheduler.warmup_fraction": number(0.0, below=1.0),
     "protocol.loss_weights.col": number(0.0), "protocol.loss_weights.joint": number(0.0),

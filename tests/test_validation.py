@@ -24,6 +24,8 @@ from tests.cli_helpers import cli_fails as _fails
                                          "fraction in (0, 1]"),
     ("protocol.optimizer.lr=0", "protocol.optimizer.lr=0: must be a number > 0"),
     ("protocol.loss_weights.joint_pos=0", "protocol.loss_weights.joint_pos=0: must be a number > 0"),
+    ("protocol.optimizer.init_lr_scale=0", "protocol.optimizer.init_lr_scale=0: must be a number > 0"),
+    ("protocol.optimizer.decay_all=maybe", "protocol.optimizer.decay_all='maybe': must be true or false"),
     ("protocol.optimizer.name=adam", "protocol.optimizer.name='adam': must be one of adamw, sgd (did you mean 'adamw'?)"),
     ("protocol.scheduler.milestones=[3,2]", "protocol.scheduler.milestones=[3, 2]: must be an increasing list"),
     ("protocol.monitor.mode=low", "protocol.monitor.mode='low': must be one of min, max"),
@@ -55,6 +57,8 @@ def test_every_command_checks_values_up_front(capsys, tmp_path):
     ("protocol.max_epoch=3", "unknown setting 'protocol.max_epoch'. Did you mean 'protocol.max_epochs'?"),
     ("+protocol.max_epoch=3", "unknown setting 'protocol.max_epoch'. Did you mean 'protocol.max_epochs'?"),
     ("trainer.device=2", "unknown setting 'trainer.device'. Did you mean 'trainer.devices'?"),
+    ("protocol.optimizer.decay_al=false", "unknown setting 'protocol.optimizer.decay_al'. Did you mean "
+                                          "'protocol.optimizer.decay_all'?"),
     ("~protocol.nope", "unknown setting 'protocol.nope'"),
     ("+seed=3", "'+seed=3': seed is already set; set it without '+': seed=3"),
     ("model/x=y", "unknown config group 'model/x'"),
@@ -70,6 +74,17 @@ def test_valid_keys_pass_and_new_adapter_options_get_their_plus():
                             "model.options.width=8", "+model.options.hidden=4", "+stride_frames=3"]) == [
         "seed=3", "protocol.max_epochs=2", "hydra.job.chdir=false", "-m", "model=time2col,prior",
         "+model.options.width=8", "+model.options.hidden=4", "+stride_frames=3"]
+
+
+def test_optional_protocol_keys_are_added_where_the_protocol_leaves_them_out():
+    """docs/protocol.md documents ``decay_all`` and ``joint_pos`` as optional: the CLI called them unknown
+    where a protocol file does not spell them out (``cpu`` has no ``decay_all``, ``smoke`` no ``joint_pos``)."""
+    assert check_overrides(["protocol=cpu", "protocol.optimizer.decay_all=false", "protocol.optimizer.init_lr_scale=0.3"]) == [
+        "protocol=cpu", "+protocol.optimizer.decay_all=false", "+protocol.optimizer.init_lr_scale=0.3"]
+    assert check_overrides(["protocol=smoke", "protocol.loss_weights.joint_pos=2"]) == [
+        "protocol=smoke", "+protocol.loss_weights.joint_pos=2"]
+    assert check_overrides(["protocol=cpu", "protocol.loss_weights.joint_pos=3"]) == [
+        "protocol=cpu", "protocol.loss_weights.joint_pos=3"]      # present in cpu: set as it is
 
 
 def test_keys_of_the_chosen_group_option_count():

@@ -5,7 +5,7 @@ registered adapter trains here unchanged.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from typing import Any
 
 import hashlib
@@ -30,9 +30,11 @@ NO_DECAY_MARKERS = ("pos_",)
 class CollisionModule(L.LightningModule):
     def __init__(self, *, adapter: nn.Module, adapter_name: str, optimizer: Mapping[str, Any],
                  scheduler: Mapping[str, Any], image_size: int,
-                 loss_weights: Mapping[str, float] | None = None) -> None:
+                 loss_weights: Mapping[str, float] | None = None, loaded: Collection[str] = ()) -> None:
         super().__init__()
         self.adapter = adapter
+        #: The adapter's tensors its init file gave it (``optimizer.init_lr_scale`` scales their lr).
+        self.loaded = frozenset(loaded)
         self.adapter_name = adapter_name
         self.optimizer_cfg = dict(optimizer)
         self.scheduler_cfg = dict(scheduler)
@@ -103,6 +105,8 @@ class CollisionModule(L.LightningModule):
         opt = self.optimizer_cfg
         params = parameter_groups(self.adapter, weight_decay=float(opt.get("weight_decay", 0.0)),
                                   decay_all=bool(opt.get("decay_all", True)))
+        params = scale_loaded(params, self.adapter, loaded=self.loaded, lr=float(opt["lr"]),
+                              scale=float(opt.get("init_lr_scale", 1.0)))
         if opt["name"] == "sgd":
             optimizer = torch.optim.SGD(params, lr=opt["lr"], momentum=opt.get("momentum", 0.0))
         else:
@@ -136,6 +140,24 @@ def parameter_groups(module: nn.Module, *, weight_decay: float, decay_all: bool 
     plain_ids = {id(p) for p in plain}
     decayed = [p for _, p in trainable if id(p) not in plain_ids]
     return [{"params": decayed, "weight_decay": weight_decay}, {"params": plain, "weight_decay": 0.0}]
+
+
+def scale_loaded(groups: list[dict[str, Any]], module: nn.Module, *, loaded: Collection[str], lr: float,
+                 scale: float) -> list[dict[str, Any]]:
+    """``optimizer.init_lr_scale``: the tensors a training loaded from its init file (``model.init`` or
+    the protocol's ``pretrained``) train at ``lr * scale``, the rest (heads, view embeddings, stages the
+    file lacks) at ``lr`` — the usual way to fine-tune a pretrained start without erasing it while the
+    new parts still learn at the full rate. Each group is split in two; empty halves are dropped."""
+    if scale == 1.0 or not loaded:
+        return groups
+    ids = {id(p) for n, p in module.named_parameters() if n in loaded}
+    out = []
+    for group in groups:
+        kept = [p for p in group["params"] if id(p) in ids]
+        new = [p for p in group["params"] if id(p) not in ids]
+        out += [{**group, "params": new}] if new else []
+        out += [{**group, "params": kept, "lr": lr * scale}] if kept else []
+    return out
 
 
 def warmup_cosine(step: int, warmup: int, total: int) -> float:

@@ -103,9 +103,10 @@ def init_for(cfg: DictConfig, model: Mapping[str, Any]) -> InitFile | None:
     return resolve_init(model, cfg.protocol, pretrained_dir=cfg.paths.pretrained)
 
 
-def load_init(adapter: Any, init: InitFile, *, verbose: bool) -> dict[str, Any]:
+def load_init(adapter: Any, init: InitFile, *, verbose: bool) -> tuple[dict[str, Any], frozenset[str]]:
     """Load ``init`` into a freshly built adapter (after its own initialisation, before the first
-    step); prints the loader's summary and returns what ``train.json`` records."""
+    step); prints the loader's summary and returns what ``train.json`` records and the names of the
+    adapter tensors the file gave (``optimizer.init_lr_scale`` trains those at a scaled lr)."""
     try:
         report = adapter.load_init(init.path)
     except BenchmarkError as exc:
@@ -115,4 +116,4 @@ def load_init(adapter: Any, init: InitFile, *, verbose: bool) -> dict[str, Any]:
                              "shipped size and options; protocol.pretrained=false trains from random weights)") from None
     if verbose:
         print(report.summary(), flush=True)
-    return {"path": str(init.path), "sha256": init.sha256, **report.to_record()}
+    return {"path": str(init.path), "sha256": init.sha256, **report.to_record()}, frozenset(report.loaded)

@@ -165,7 +165,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     adapter = build_adapter_for(cfg)
     model = model_config(cfg)
     init = init_for(cfg, model)
-    init_record = None if init is None else load_init(adapter, init, verbose=is_rank_zero())
+    init_record, loaded = (None, frozenset()) if init is None else load_init(adapter, init, verbose=is_rank_zero())
     if is_rank_zero():
         paths.train_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(paths.train_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
@@ -184,7 +184,8 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         proto = cfg.protocol
         module = CollisionModule(adapter=adapter, adapter_name=adapter_name(model),
                                  optimizer=proto.optimizer, scheduler=proto.scheduler,
-                                 image_size=int(proto.image_size), loss_weights=proto.get("loss_weights"))
+                                 image_size=int(proto.image_size), loss_weights=proto.get("loss_weights"),
+                                 loaded=loaded)
         monitor = dict(proto.get("monitor") or {"metric": "val/loss", "mode": "min"})
         train_loader = window_loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
         val_loader = window_loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)

@@ -73,8 +73,9 @@ def test_protocol_cpu_starts_every_transformer_from_the_shipped_backbone(name, m
     init = resolve_init(model_cfg(name, modality=modality), SHIPPED, pretrained_dir="nowhere")
     assert init == InitFile(path=SHIPPED_BACKBONE.absolute(), sha256=file_sha256(SHIPPED_BACKBONE), shipped=True)
     adapter = build_adapter(name, views="all", modality=modality, map=True, image_size=64, size="cpu")
-    record = load_init(adapter, init, verbose=False)
-    assert record["loaded"] >= 30 and all(n.startswith(("pos_view", "head.", "map_head.")) for n in record["new"])
+    record, loaded = load_init(adapter, init, verbose=False)
+    assert record["loaded"] == len(loaded) >= 30 and all(n.startswith(("pos_view", "head.", "map_head.")) for n in record["new"])
+    assert loaded.isdisjoint(record["new"]) and loaded <= set(adapter.state_dict())
 
 
 def test_adapters_without_shipped_weights_start_from_random_weights():

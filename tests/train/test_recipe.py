@@ -65,6 +65,30 @@ def test_no_decay_on_biases_norms_and_embeddings():
     assert len(everything["params"]) == len(list(model.parameters()))
 
 
+def test_init_lr_scale_slows_only_the_tensors_the_init_file_gave():
+    from benchmark.train.module import CollisionModule
+
+    model = build_adapter("copilot_3d_st", views="root", map=True, image_size=16, size="tiny")
+    names = [n for n, _ in model.named_parameters()]
+    loaded = {n for n in names if not n.startswith(("head.", "map_head."))}
+    assert loaded and len(loaded) < len(names)
+
+    def groups(scale: float, given: set[str]) -> list[dict]:
+        module = CollisionModule(adapter=model, adapter_name="copilot_3d_st", image_size=16, loaded=given,
+                                 optimizer={"name": "adamw", "lr": 1e-3, "weight_decay": 0.05, "init_lr_scale": scale},
+                                 scheduler={"name": "constant"})
+        return module.configure_optimizers().param_groups
+
+    by_name = {id(p): n for n, p in model.named_parameters()}
+    scaled = groups(0.3, loaded)
+    lrs = {by_name[id(p)]: g["lr"] for g in scaled for p in g["params"]}
+    assert sorted(lrs) == sorted(names)                           # every parameter once
+    assert all(lrs[n] == pytest.approx(3e-4) for n in loaded) and all(lrs[n] == 1e-3 for n in set(names) - loaded)
+    assert all(g["weight_decay"] == 0.05 for g in scaled)
+    assert [g["lr"] for g in groups(1.0, loaded)] == [1e-3]       # the default: one group, one lr
+    assert [g["lr"] for g in groups(0.3, set())] == [1e-3]        # random start: nothing to scale
+
+
 def test_a_bad_pretrained_value_is_refused_before_running():
     from omegaconf import OmegaConf
 
