@@ -24,7 +24,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
        "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False, "backbone": None,
-       "joint_pos": 1.0}
+       "joint_pos": 1.0, "init_lr_scale": 1.0}
 #: sha256 prefixes of the backbones shipped so far (``SHIPPED_INIT``): a variant that starts from the
 #: shipped file names the one it was measured with, so it cannot silently re-train from another.
 BACKBONE_3K, BACKBONE_12K = "f427e3f7", "a1e97d6c"
@@ -78,6 +78,13 @@ VARIANTS.update({
     "shipped12k": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K},
     "shipped12k_joint5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K, "joint": 5.0},
 })
+#: The committed protocol=cpu since session 7 (12 epochs; its control is the leaderboard training itself).
+_C = {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 2.0, "joint": 0.5, "epochs": 12}
+VARIANTS.update({
+    "cpu12": _C,
+    # The tensors the backbone gave train at a third of the lr, heads and view embeddings at the full one.
+    "cpu12_lrs0.3": {**_C, "init_lr_scale": 0.3},
+})
 
 
 def lever_overrides(levers: dict, model: str) -> list[str]:
@@ -90,7 +97,10 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.loss_weights.joint={v['joint']}", f"protocol.optimizer.lr={v['lr']}",
            f"protocol.max_epochs={v['epochs']}", f"protocol.pretrained={str(v['pretrained']).lower()}",
            f"protocol.loss_weights.joint_pos={v['joint_pos']}",
-           *(f"+model.options.{k}={x}" for k, x in v["size"].items())]
+           *(f"+model.options.{k}={x}" for k, x in v["size"].items()),
+           # Absent means 1 (protocol=cpu does not set it; tested), and leaving it out keeps the resolved
+           # protocol of every variant measured before the lever existed.
+           *([f"+protocol.optimizer.init_lr_scale={v['init_lr_scale']}"] if v["init_lr_scale"] != 1.0 else [])]
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 
