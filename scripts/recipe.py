@@ -84,6 +84,8 @@ VARIANTS.update({
     "cpu12": _C,
     # The tensors the backbone gave train at a third of the lr, heads and view embeddings at the full one.
     "cpu12_lrs0.3": {**_C, "init_lr_scale": 0.3},
+    # The same at the 6-epoch budget before session 7: does a gentler fine-tune buy what 6 more epochs buy?
+    "shipped_jointpos2_joint0.5_lrs0.3": {**_C, "epochs": 6, "init_lr_scale": 0.3},
 })
 
 
