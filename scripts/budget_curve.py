@@ -32,7 +32,7 @@ def run_point(model: str, factor: float, *, runs: Path, base_runs: Path | None, 
 
 
 def points(runs: Path, base_runs: list[Path]) -> list[dict]:
-    found = []
+    found, per_epoch = [], windows_per_epoch()
     roots = [*(sorted(runs.glob("*ep")) if runs.exists() else []), *base_runs]
     for root in roots:
         for result in sorted(root.rglob(f"{SPLIT}/result.json")):
@@ -41,7 +41,7 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
                     or r["model"]["modality"] != "rgb":
                 continue
             m = r["metrics"]
-            found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * 100 * 8,
+            found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * per_epoch,
                           "start": start_of(r["training"].get("init")),
                           "loss": loss_of(result.parents[1] / "config.yaml"),
                           "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
@@ -49,13 +49,23 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
     return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["loss"], p["windows"]))
 
 
-def protocol_epochs() -> int:
-    """``max_epochs`` of the shipped ``cpu`` protocol: the budget the factors multiply."""
+def cpu_protocol() -> dict:
     import yaml
 
     import benchmark
 
-    return int(yaml.safe_load((Path(benchmark.__file__).parent / "conf/protocol/cpu.yaml").read_text())["max_epochs"])
+    return yaml.safe_load((Path(benchmark.__file__).parent / "conf/protocol/cpu.yaml").read_text())
+
+
+def protocol_epochs() -> int:
+    """``max_epochs`` of the shipped ``cpu`` protocol: the budget the factors multiply."""
+    return int(cpu_protocol()["max_epochs"])
+
+
+def windows_per_epoch() -> int:
+    """Training windows an epoch of protocol ``cpu`` draws (``limit_train_batches`` batches)."""
+    p = cpu_protocol()
+    return int(p["limit_train_batches"]) * int(p["batch_size"])
 
 
 def start_of(init: dict | None) -> str:
@@ -76,6 +86,7 @@ def plot(found: list[dict], out: Path) -> None:
     from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
+    base = protocol_epochs() * windows_per_epoch()
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
         scale = 100 if key == "col" else 1
         lines = {(p["model"], p["start"], p["loss"]): LABELS[p["model"]] for p in found}
@@ -91,9 +102,9 @@ def plot(found: list[dict], out: Path) -> None:
             ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=label)
         ax.set_xscale("log", base=2)
         ticks = sorted({p["windows"] for p in found})
-        ax.set_xticks(ticks, [f"{t:,}\n({t / 4800:g}x)" for t in ticks])
+        ax.set_xticks(ticks, [f"{t:,}\n({t / base:g}x)" for t in ticks])
         ax.minorticks_off()
-        ax.set_xlabel("training windows seen (1x = protocol cpu)")
+        ax.set_xlabel(f"training windows seen (1x = protocol cpu, {base:,})")
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
     # One legend under both panels: the labels (model, start, loss weights) are too long for a panel.
