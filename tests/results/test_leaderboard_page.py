@@ -58,7 +58,7 @@ def test_page_is_self_contained_and_every_link_resolves(rebuilt: tuple[Path, lis
     first = json.loads(collect_results([board])[0].read_text())
     for value in (*(first["data"][k] for k in ("dataset_hash", "labels_hash", "frames_hash")), first["split"]["sha256"]):
         assert value in page, value
-    assert "<pre># The default protocol" in page and "max_epochs: 6" in page
+    assert "<pre># The default protocol" in page and "max_epochs: 12" in page
 
 
 def test_a_protocol_this_copilot_bench_lacks_is_named_not_shown(tmp_path: Path) -> None:

@@ -3,8 +3,8 @@
 # Each epoch draws 100 random batches of the training subset (800 windows), so a training
 # sees 9,600 windows (about 2.2 passes over synth_small's 4,392 training windows); after every
 # epoch the whole val subset is scored (loss terms, col AUROC, Col, F1@4) for selection and curves.
-# 12 epochs, not 6: twice the budget raised the paper's model's val col AUROC 0.806 -> 0.852 and
-# Time2Col's 0.923 -> 0.945 (docs/protocol.md, "The budget").
+# 12 epochs, not 6: every leaderboard training gained val col AUROC (+0.011 to +0.035; the paper's
+# model 0.824 -> 0.835, Time2Col 0.927 -> 0.946) and was still improving (docs/protocol.md, "The budget").
 # Inputs are standardised inside the adapters (baselines.common.INPUT_STATS).
 # fp32 eager (bf16 autocast is far slower on CPUs without AMX).
 name: cpu
