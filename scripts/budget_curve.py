@@ -2,8 +2,9 @@
 
 Each point is a full ``copilot-bench run`` under ``protocol=cpu`` with ``max_epochs`` scaled
 (1x = the protocol's own ``max_epochs``, read from its config), in its own runs root named by its
-epochs (``--runs/<n>ep``) so the committed protocol's runs are untouched and a point keeps its folder
-when the protocol's budget changes; finished points are reused, so an interrupted campaign continues. The 1x point can be the leaderboard's own run (``--base-runs``).
+epochs (``--runs/<n>ep``) so the committed protocol's runs are untouched and a point keeps its
+folder when the protocol's budget changes; finished points are reused, so an interrupted campaign
+continues. The 1x point can be the leaderboard's own run (``--base-runs``).
 Selection stays on val (the protocol's monitor); the test numbers are only reported.
 
     .venv/bin/python scripts/budget_curve.py --model copilot_4d_stv_full --factors 1 2 4
@@ -32,7 +33,9 @@ def run_point(model: str, factor: float, *, runs: Path, base_runs: Path | None, 
 
 
 def points(runs: Path, base_runs: list[Path]) -> list[dict]:
-    found, per_epoch = [], windows_per_epoch()
+    import yaml
+
+    found = []
     roots = [*(sorted(runs.glob("*ep")) if runs.exists() else []), *base_runs]
     for root in roots:
         for result in sorted(root.rglob(f"{SPLIT}/result.json")):
@@ -41,9 +44,10 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
                     or r["model"]["modality"] != "rgb":
                 continue
             m = r["metrics"]
-            found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * per_epoch,
-                          "start": start_of(r["training"].get("init")),
-                          "loss": loss_of(result.parents[1] / "config.yaml"),
+            # The training's resolved config: older result files carry neither loss weights nor batches.
+            protocol = yaml.safe_load((result.parents[1] / "config.yaml").read_text())["protocol"]
+            found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * windows_per_epoch(protocol),
+                          "start": start_of(r["training"].get("init")), "loss": loss_of(protocol),
                           "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
     unique = {(p["model"], p["start"], p["loss"], p["windows"]): p for p in reversed(found)}   # the first root wins
     return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["loss"], p["windows"]))
@@ -62,10 +66,9 @@ def protocol_epochs() -> int:
     return int(cpu_protocol()["max_epochs"])
 
 
-def windows_per_epoch() -> int:
-    """Training windows an epoch of protocol ``cpu`` draws (``limit_train_batches`` batches)."""
-    p = cpu_protocol()
-    return int(p["limit_train_batches"]) * int(p["batch_size"])
+def windows_per_epoch(protocol: dict) -> int:
+    """Training windows an epoch of ``protocol`` draws (``limit_train_batches`` batches)."""
+    return int(protocol["limit_train_batches"]) * int(protocol["batch_size"])
 
 
 def start_of(init: dict | None) -> str:
@@ -73,12 +76,9 @@ def start_of(init: dict | None) -> str:
     return "random weights" if not init else f"{Path(init['path']).name} ({init['sha256'][:8]})"
 
 
-def loss_of(config: Path) -> str:
-    """The loss weights a point trained with, from its training's resolved config (older result files
-    do not carry them; the protocol changed them over time), e.g. ``col 5, joint 1, map 1``."""
-    import yaml
-
-    weights = (yaml.safe_load(config.read_text())["protocol"].get("loss_weights") or {})
+def loss_of(protocol: dict) -> str:
+    """The loss weights a point trained with (the protocol changed them over time), e.g. ``col 5, joint 1, map 1``."""
+    weights = protocol.get("loss_weights") or {}
     return ", ".join(f"{k} {v:g}" for k, v in weights.items())
 
 
@@ -86,7 +86,7 @@ def plot(found: list[dict], out: Path) -> None:
     from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
-    base = protocol_epochs() * windows_per_epoch()
+    base = protocol_epochs() * windows_per_epoch(cpu_protocol())
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
         scale = 100 if key == "col" else 1
         lines = {(p["model"], p["start"], p["loss"]): LABELS[p["model"]] for p in found}

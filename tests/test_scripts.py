@@ -74,7 +74,7 @@ def test_budget_curve_scales_the_cpu_protocols_own_epochs(monkeypatch, tmp_path)
     script = _script("budget_curve")
     cpu = compose_option("protocol", "cpu")
     assert script.protocol_epochs() == int(cpu["max_epochs"])
-    assert script.windows_per_epoch() == int(cpu["limit_train_batches"]) * int(cpu["batch_size"])
+    assert script.windows_per_epoch(script.cpu_protocol()) == int(cpu["limit_train_batches"]) * int(cpu["batch_size"])
     calls = []
     monkeypatch.setattr(script, "cli", calls.append)
     script.run_point("time2col", 2, runs=tmp_path, base_runs=None, epochs=12)
