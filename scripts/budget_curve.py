@@ -54,11 +54,10 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
 
 
 def cpu_protocol() -> dict:
-    import yaml
+    """The shipped ``cpu`` protocol, composed as the CLI composes it."""
+    from benchmark.conf import compose_option
 
-    import benchmark
-
-    return yaml.safe_load((Path(benchmark.__file__).parent / "conf/protocol/cpu.yaml").read_text())
+    return dict(compose_option("protocol", "cpu"))
 
 
 def protocol_epochs() -> int:
@@ -86,7 +85,8 @@ def plot(found: list[dict], out: Path) -> None:
     from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
-    base = protocol_epochs() * windows_per_epoch(cpu_protocol())
+    cpu = cpu_protocol()
+    base = int(cpu["max_epochs"]) * windows_per_epoch(cpu)
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
         scale = 100 if key == "col" else 1
         lines = {(p["model"], p["start"], p["loss"]): LABELS[p["model"]] for p in found}
