@@ -78,11 +78,12 @@ VARIANTS.update({
     "shipped12k": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K},
     "shipped12k_joint5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K, "joint": 5.0},
 })
-#: The committed protocol=cpu since session 7 (12 epochs; its control is the leaderboard training itself).
+#: protocol=cpu of session 7 (12 epochs; its control is the leaderboard training of that session).
 _C = {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 2.0, "joint": 0.5, "epochs": 12}
 VARIANTS.update({
     "cpu12": _C,
-    # The tensors the backbone gave train at a third of the lr, heads and view embeddings at the full one.
+    # The tensors the backbone gave train at a third of the lr, heads and view embeddings at the full
+    # one: the committed protocol=cpu since session 8.
     "cpu12_lrs0.3": {**_C, "init_lr_scale": 0.3},
     # The same at the 6-epoch budget before session 7: does a gentler fine-tune buy what 6 more epochs buy?
     "shipped_jointpos2_joint0.5_lrs0.3": {**_C, "epochs": 6, "init_lr_scale": 0.3},
@@ -100,9 +101,10 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.max_epochs={v['epochs']}", f"protocol.pretrained={str(v['pretrained']).lower()}",
            f"protocol.loss_weights.joint_pos={v['joint_pos']}",
            *(f"+model.options.{k}={x}" for k, x in v["size"].items()),
-           # Absent means 1 (protocol=cpu does not set it; tested), and leaving it out keeps the resolved
-           # protocol of every variant measured before the lever existed.
-           *([f"+protocol.optimizer.init_lr_scale={v['init_lr_scale']}"] if v["init_lr_scale"] != 1.0 else [])]
+           # Absent means 1: a variant at 1 deletes the key protocol=cpu sets (tested), which keeps the
+           # resolved protocol of every variant measured before the lever existed.
+           (f"protocol.optimizer.init_lr_scale={v['init_lr_scale']}" if v["init_lr_scale"] != 1.0
+            else "~protocol.optimizer.init_lr_scale")]
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 

@@ -201,7 +201,8 @@ def test_recipe_variants_spell_out_every_lever_the_protocol_sets():
     assert dict(final.protocol.loss_weights) == {"col": 5.0, "joint": 1.0, "map": 1.0, "joint_pos": 1.0}
     assert final.protocol.pretrained is False
     assert dict(joint.protocol.loss_weights) == {"col": 5.0, "joint": 0.5, "map": 1.0, "joint_pos": 2.0}
-    # init_lr_scale is spelled out only where it is not 1, which holds while protocol=cpu leaves it at 1.
+    # A variant at scale 1 drops the key protocol=cpu sets, so its resolved protocol is the one measured
+    # before the lever existed.
     assert "init_lr_scale" not in final.protocol.optimizer and "init_lr_scale" not in joint.protocol.optimizer
     with initialize_config_module("benchmark.conf", version_base="1.3"):
         scaled = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3", "copilot_3d_st", "root"))

@@ -22,7 +22,10 @@ limit_train_batches: 100
 limit_val_batches: 1.0
 heatmap_sigma: 2.0
 num_workers: 0
-optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 0.05, momentum: 0.0}
+# The tensors the init file gave (the backbone) train at 0.3 x lr, the heads and view embedding at lr:
+# val col AUROC +0.020 to +0.036 on root 3D ST, 4D divided and the paper's model (docs/protocol.md,
+# "A gentler fine-tune"); Time2Col loads no file, so it trains as before.
+optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 0.05, momentum: 0.0, init_lr_scale: 0.3}
 scheduler: {name: cosine, milestones: [], gamma: 1.0, warmup_fraction: 0.05}
 # The col term weighs 5x: the map KL (3.4) and the joint sum (10 BCEs, 3.5) otherwise dominate the
 # backbone's gradient. A colliding joint's BCE weighs 2x a free one's (joint_pos), so the joint head
