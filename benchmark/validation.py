@@ -28,10 +28,6 @@ from benchmark.errors import BenchmarkError, unknown_name
 GROUPS = ("data", "model", "split", "protocol", "trainer", "experiment", "paths")
 #: Sections whose keys are free (adapter keyword arguments): a new key needs Hydra's ``+``, added here.
 FREE_FORM = ("model.options",)
-#: Documented protocol keys a protocol file may leave out (each has a default, docs/protocol.md):
-#: setting one where it is absent adds it, as ``model.options`` entries are added.
-OPTIONAL_KEYS = ("protocol.pretrained", "protocol.optimizer.decay_all", "protocol.optimizer.init_lr_scale",
-                 "protocol.loss_weights.joint_pos")
 #: Commands that build a Lightning Trainer from ``trainer.*`` (only they import Lightning to check it).
 TRAINING_COMMANDS = ("run", "validate")
 #: Largest seed Lightning's ``seed_everything`` takes (beyond it, it silently draws a random seed).
@@ -222,6 +218,21 @@ def _sizes() -> tuple[str, ...]:
     return SIZES
 
 
+def _pretrained_modes() -> tuple[object, ...]:
+    from benchmark.train.pretrained import PRETRAINED_MODES
+
+    return PRETRAINED_MODES
+
+
+def optional(check: Check) -> Check:
+    """Marks a documented protocol key a protocol file may leave out (it has a default,
+    docs/protocol.md): setting one where it is absent adds it, as ``model.options`` entries are added."""
+    def wrapped(v: Any) -> str | None:
+        return check(v)
+    wrapped.optional = True  # type: ignore[attr-defined]
+    return wrapped
+
+
 SETTINGS: dict[str, Check] = {
     "seed": integer(0, MAX_SEED),
     "resume": boolean, "merge": boolean,
@@ -234,20 +245,23 @@ SETTINGS: dict[str, Check] = {
     "model.views": views, "model.modality": choice(("rgb", "depth")), "model.map": boolean,
     "model.size": lambda v: choice(_sizes(), none=True)(v),
     "protocol.name": text, "protocol.size": lambda v: choice(_sizes())(v),
+    "protocol.pretrained": optional(lambda v: choice(_pretrained_modes())(v)),
     "protocol.image_size": integer(1), "protocol.batch_size": integer(1), "protocol.eval_batch_size": integer(1),
     "protocol.max_epochs": integer(1), "protocol.limit_train_batches": batches, "protocol.limit_val_batches": batches,
     "protocol.heatmap_sigma": number(0.0), "protocol.num_workers": integer(0),
     "protocol.optimizer.lr": number(0.0, above=True), "protocol.optimizer.weight_decay": number(0.0),
-    "protocol.optimizer.momentum": number(0.0, below=1.0), "protocol.optimizer.decay_all": boolean,
-    "protocol.optimizer.init_lr_scale": number(0.0, above=True),
+    "protocol.optimizer.momentum": number(0.0, below=1.0), "protocol.optimizer.decay_all": optional(boolean),
+    "protocol.optimizer.init_lr_scale": optional(number(0.0, above=True)),
     "protocol.scheduler.milestones": milestones, "protocol.scheduler.gamma": number(0.0, above=True),
     "protocol.scheduler.warmup_fraction": number(0.0, below=1.0),
     "protocol.loss_weights.col": number(0.0), "protocol.loss_weights.joint": number(0.0),
-    "protocol.loss_weights.map": number(0.0), "protocol.loss_weights.joint_pos": number(0.0, above=True),
+    "protocol.loss_weights.map": number(0.0), "protocol.loss_weights.joint_pos": optional(number(0.0, above=True)),
     "protocol.monitor.metric": choice(MONITOR_METRICS), "protocol.monitor.mode": choice(("min", "max")),
     "trainer.devices": devices, "trainer.num_nodes": integer(1), "trainer.deterministic": boolean,
     "trainer.log_every_n_steps": integer(1),
 }
+#: The protocol keys marked ``optional`` above (check_overrides adds their ``+``).
+OPTIONAL_KEYS = tuple(key for key, check in SETTINGS.items() if getattr(check, "optional", False))
 
 
 def _lightning_settings() -> dict[str, Check]:
@@ -274,10 +288,8 @@ def _lightning_settings() -> dict[str, Check]:
 def check_settings(cfg: DictConfig, command: str) -> None:
     """Types and ranges of every user-facing setting present in ``cfg``; the first bad one is an error."""
     from benchmark.train.module import OPTIMIZERS, SCHEDULERS
-    from benchmark.train.pretrained import PRETRAINED_MODES
 
-    checks = {**SETTINGS, "protocol.optimizer.name": choice(OPTIMIZERS), "protocol.scheduler.name": choice(SCHEDULERS),
-              "protocol.pretrained": choice(PRETRAINED_MODES)}
+    checks = {**SETTINGS, "protocol.optimizer.name": choice(OPTIMIZERS), "protocol.scheduler.name": choice(SCHEDULERS)}
     if command in TRAINING_COMMANDS:
         checks.update(_lightning_settings())
     for key, check in checks.items():

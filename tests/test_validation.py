@@ -78,16 +78,16 @@ def test_valid_keys_pass_and_new_adapter_options_get_their_plus():
 
 def test_optional_protocol_keys_are_added_where_the_protocol_leaves_them_out():
     """docs/protocol.md documents ``decay_all`` and ``joint_pos`` as optional: the CLI called them unknown
-    where a protocol file does not spell them out (``cpu`` has no ``decay_all``, ``smoke`` no ``joint_pos``
-    or ``init_lr_scale``)."""
-    assert check_overrides(["protocol=cpu", "protocol.optimizer.decay_all=false", "protocol.optimizer.init_lr_scale=0.5"]) == [
-        "protocol=cpu", "+protocol.optimizer.decay_all=false", "protocol.optimizer.init_lr_scale=0.5"]
-    assert check_overrides(["protocol=smoke", "protocol.optimizer.init_lr_scale=0.3"]) == [
-        "protocol=smoke", "+protocol.optimizer.init_lr_scale=0.3"]
+    where a protocol file does not spell them out (``cpu`` has no ``decay_all``, ``smoke`` no ``joint_pos``,
+    ``init_lr_scale`` or ``pretrained``)."""
+    assert check_overrides(["protocol=cpu", "protocol.optimizer.decay_all=false"]) == [
+        "protocol=cpu", "+protocol.optimizer.decay_all=false"]
+    assert check_overrides(["protocol=smoke", "protocol.optimizer.init_lr_scale=0.3", "protocol.pretrained=shipped"]) == [
+        "protocol=smoke", "+protocol.optimizer.init_lr_scale=0.3", "+protocol.pretrained=shipped"]
     assert check_overrides(["protocol=smoke", "protocol.loss_weights.joint_pos=2"]) == [
         "protocol=smoke", "+protocol.loss_weights.joint_pos=2"]
-    assert check_overrides(["protocol=cpu", "protocol.loss_weights.joint_pos=3"]) == [
-        "protocol=cpu", "protocol.loss_weights.joint_pos=3"]      # present in cpu: set as it is
+    assert check_overrides(["protocol=cpu", "protocol.loss_weights.joint_pos=3", "protocol.optimizer.init_lr_scale=0.5"]) == [
+        "protocol=cpu", "protocol.loss_weights.joint_pos=3", "protocol.optimizer.init_lr_scale=0.5"]  # present in cpu: set as they are
 
 
 def test_keys_of_the_chosen_group_option_count():
