@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from einops import rearrange
 from torch import Tensor
 
-from baselines.common import ACROSS_TIME, INPUT_STATS, WITHIN_FRAME, TransformerAdapter, standardize
+from baselines.common import ACROSS_TIME, INPUT_STATS, SPACE_TIME, WITHIN_FRAME, TransformerAdapter, standardize
 from baselines.pretrained import TIMESFORMER_INPUT
 from benchmark.constants import ROOT_VIEW
 
@@ -35,15 +35,36 @@ SHIPPED_BACKBONE = TransformerAdapter.SHIPPED_INIT
 FORMAT = "copilot-bench TimeSformer backbone v1"
 
 
-class DividedST(TransformerAdapter):
-    """TimeSformer's divided space-time block (across time, then within the frame) on one view: the
-    pretraining network. Not a registered adapter; only its backbone is kept."""
+class PretextNetwork(TransformerAdapter):
+    """A TimeSformer on one view: the pretraining network. Not a registered adapter; only its
+    backbone is kept, under TimeSformer's names (``FILE_STAGES``: the (norm, attention) names of
+    each of ``STAGES``)."""
 
-    NAME = "timesformer_divst"
-    STAGES = ((ACROSS_TIME,), (WITHIN_FRAME,))
+    FILE_STAGES: tuple[tuple[str, str], ...] = ()
 
     def __init__(self, *, image_size: int, size: str, **options: Any) -> None:
         super().__init__(views=(ROOT_VIEW,), modality="rgb", map=False, image_size=image_size, size=size, **options)
+
+
+class DividedST(PretextNetwork):
+    """TimeSformer's divided space-time block: across time, then within the frame (``divST``)."""
+
+    NAME = "timesformer_divst"
+    STAGES = ((ACROSS_TIME,), (WITHIN_FRAME,))
+    FILE_STAGES = (("temporal_norm1", "temporal_attn"), ("norm1", "attn"))
+
+
+class JointST(PretextNetwork):
+    """TimeSformer's joint space-time block: every patch of every frame at once (``jointST``), the
+    attention of the adapters the loader fills from a file's ``attn`` alone (3D ST, 4D full)."""
+
+    NAME = "timesformer_jointst"
+    STAGES = ((SPACE_TIME,),)
+    FILE_STAGES = (("norm1", "attn"),)
+
+
+#: ``--attention`` of scripts/pretrain_backbone.py -> its network.
+BACKBONES: dict[str, type[PretextNetwork]] = {"divided": DividedST, "joint": JointST}
 
 
 def depth_targets(depth: Tensor, patch: int) -> Tensor:
@@ -54,13 +75,13 @@ def depth_targets(depth: Tensor, patch: int) -> Tensor:
     return rearrange(pooled, "(b v t) 1 gh gw -> b v t (gh gw) 1", b=b, v=v)
 
 
-def timesformer_state(model: DividedST) -> dict[str, Tensor]:
+def timesformer_state(model: PretextNetwork) -> dict[str, Tensor]:
     """The backbone under TimeSformer's tensor names, so ``map_timesformer`` reads it like a Kinetics file.
 
     The first layer is re-expressed for TimeSformer's input normalisation (the loader rescales it
     back to the adapter's, exactly); the single view's embedding is folded into the space embedding
     (every pretraining token carried it); ``temporal_fc`` is the identity (our across-time stage has
-    one output projection, which the loader folds with it)."""
+    one output projection, which the loader folds with it; a joint file has none)."""
     ours = {k: v.detach().clone() for k, v in model.state_dict().items()}
     mean, std = INPUT_STATS["rgb"]
     mean0, std0 = (torch.tensor(v) for v in TIMESFORMER_INPUT)
@@ -75,14 +96,15 @@ def timesformer_state(model: DividedST) -> dict[str, Tensor]:
         "norm.weight": ours["norm.weight"],
         "norm.bias": ours["norm.bias"],
     }
+    pairs = [("norm2", "mlp_norm"), ("mlp.fc1", "mlp.0"), ("mlp.fc2", "mlp.2")]
+    for stage, (norm, attn) in enumerate(model.FILE_STAGES):
+        pairs += [(norm, f"norms.{stage}"), (f"{attn}.qkv", f"attns.{stage}.qkv"), (f"{attn}.proj", f"attns.{stage}.proj")]
     for i in range(model.cfg.depth):
         blk = f"blocks.{i}"
-        for theirs, mine in (("temporal_norm1", "norms.0"), ("temporal_attn.qkv", "attns.0.qkv"),
-                             ("temporal_attn.proj", "attns.0.proj"), ("norm1", "norms.1"),
-                             ("attn.qkv", "attns.1.qkv"), ("attn.proj", "attns.1.proj"), ("norm2", "mlp_norm"),
-                             ("mlp.fc1", "mlp.0"), ("mlp.fc2", "mlp.2")):
+        for theirs, mine in pairs:
             for field in ("weight", "bias"):
                 state[f"{blk}.{theirs}.{field}"] = ours[f"{blk}.{mine}.{field}"]
-        state[f"{blk}.temporal_fc.weight"] = torch.eye(dim)
-        state[f"{blk}.temporal_fc.bias"] = torch.zeros(dim)
+        if ACROSS_TIME in sum(model.STAGES, ()):
+            state[f"{blk}.temporal_fc.weight"] = torch.eye(dim)
+            state[f"{blk}.temporal_fc.bias"] = torch.zeros(dim)
     return state

@@ -29,7 +29,7 @@ import torch.nn.functional as F  # noqa: E402
 from torch import Tensor, nn  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from baselines.backbone import FORMAT, SHIPPED_BACKBONE, DividedST, depth_targets, timesformer_state  # noqa: E402
+from baselines.backbone import BACKBONES, FORMAT, SHIPPED_BACKBONE, PretextNetwork, depth_targets, timesformer_state  # noqa: E402
 from benchmark.atomic import atomic_write_bytes, atomic_write_json, refuse_overwrite  # noqa: E402
 from benchmark.constants import VIEWS  # noqa: E402
 from benchmark.data.format import Dataset, open_dataset  # noqa: E402
@@ -45,7 +45,8 @@ SUBSET = "train"
 
 @dataclass(frozen=True, kw_only=True)
 class PretextConfig:
-    """The pretraining recipe: AdamW with the ``cpu`` protocol's warm-up + cosine schedule."""
+    """The pretraining recipe: AdamW with the ``cpu`` protocol's warm-up + cosine schedule;
+    ``attention`` names the network (``BACKBONES``: the shipped file is ``divided``)."""
 
     steps: int = 2400
     batch: int = 16
@@ -55,6 +56,7 @@ class PretextConfig:
     seed: int = 0
     size: str = "cpu"
     image_size: int = 64
+    attention: str = "divided"
 
 
 class ClipSampler:
@@ -80,10 +82,10 @@ class ClipSampler:
         return rgb, depth
 
 
-def pretrain(sampler: ClipSampler, cfg: PretextConfig, *, progress: bool = True) -> tuple[DividedST, list[float]]:
-    """Train a ``DividedST`` to regress patch depth from RGB; returns it and every step's loss."""
+def pretrain(sampler: ClipSampler, cfg: PretextConfig, *, progress: bool = True) -> tuple[PretextNetwork, list[float]]:
+    """Train ``cfg.attention``'s network to regress patch depth from RGB; returns it and every step's loss."""
     torch.manual_seed(cfg.seed)
-    model = DividedST(image_size=cfg.image_size, size=cfg.size)
+    model = BACKBONES[cfg.attention](image_size=cfg.image_size, size=cfg.size)
     readout = nn.Linear(model.cfg.dim, 1)
     params = parameter_groups(nn.ModuleList([model, readout]), weight_decay=cfg.weight_decay, decay_all=True)
     opt = torch.optim.AdamW(params, lr=cfg.lr)
@@ -123,7 +125,7 @@ def plot(points: list[float], every: int, path: Path, title: str) -> None:
     save_png(fig, path)
 
 
-def save(path: Path, model: DividedST, record: dict[str, Any]) -> None:
+def save(path: Path, model: PretextNetwork, record: dict[str, Any]) -> None:
     """``{"model_state": {"model.<name>": tensor}, "copilot_bench": record}``: TimeSformer's ``.pyth``
     layout, which ``torch.load(weights_only=True)`` reads whole."""
     buffer = io.BytesIO()
@@ -140,6 +142,8 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=defaults.batch)
     parser.add_argument("--lr", type=float, default=defaults.lr)
     parser.add_argument("--seed", type=int, default=defaults.seed)
+    parser.add_argument("--attention", choices=sorted(BACKBONES), default=defaults.attention,
+                        help="divided space-time (the shipped file) or joint space-time attention")
     parser.add_argument("--out", type=Path, default=SHIPPED_BACKBONE, help="the .pyth to write (never overwritten)")
     args = parser.parse_args()
     for name in ("steps", "batch"):
@@ -151,7 +155,7 @@ def main() -> None:
         refuse_overwrite(args.out, hint="pass --out elsewhere or delete it first")
         dataset = open_dataset(args.data)
         split = split_for_dataset(dataset)
-        cfg = PretextConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed)
+        cfg = PretextConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, attention=args.attention)
         sampler = ClipSampler(dataset, split, SUBSET, seed=cfg.seed)
     except BenchmarkError as exc:
         parser.exit(2, f"error: {exc}\n")

@@ -8,7 +8,7 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from baselines.backbone import FORMAT, SHIPPED_BACKBONE, DividedST, depth_targets, timesformer_state
+from baselines.backbone import BACKBONES, FORMAT, SHIPPED_BACKBONE, depth_targets, timesformer_state
 from baselines.common import INPUT_STATS, TransformerAdapter
 from baselines.pretrained import map_timesformer
 from benchmark.conf import compose_option
@@ -26,17 +26,20 @@ def model_cfg(name: str, *, size: str = "cpu", **kw) -> dict:
     return {"name": name, "views": "all", "modality": "rgb", "map": True, "size": size, "options": {}, **kw}
 
 
-def test_the_exported_file_is_the_pretrained_network_under_timesformer_names():
+@pytest.mark.parametrize("attention", sorted(BACKBONES))
+def test_the_exported_file_is_the_pretrained_network_under_timesformer_names(attention):
     """Export, then load through the Kinetics loader into a fresh network: the same function (the
     single view's embedding was folded into the space embedding, so the new one is zeroed here)."""
     torch.manual_seed(0)
-    trained = DividedST(image_size=32, size="tiny")
+    network = BACKBONES[attention]
+    trained = network(image_size=32, size="tiny")
     with torch.no_grad():
         for p in trained.parameters():
             p.add_(torch.randn_like(p) * 0.1)
     state = timesformer_state(trained)
     assert state["pos_embed"].shape == (1, 1 + 16, 16) and state["time_embed"].shape == (1, NUM_FRAMES, 16)
-    fresh = DividedST(image_size=32, size="tiny")
+    assert ("blocks.0.temporal_attn.qkv.weight" in state) == (attention == "divided")
+    fresh = network(image_size=32, size="tiny")
     report = map_timesformer(fresh, state, prefix="", source="export")
     assert report.unused == [] and report.zeroed == []
     with torch.no_grad():
