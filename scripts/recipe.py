@@ -24,10 +24,15 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
        "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False, "backbone": None,
-       "joint_pos": 1.0, "init_lr_scale": 1.0}
+       "joint_pos": 1.0, "init_lr_scale": 1.0, "init": None}
 #: sha256 prefixes of the backbones shipped so far (``SHIPPED_INIT``): a variant that starts from the
 #: shipped file names the one it was measured with, so it cannot silently re-train from another.
-BACKBONE_3K, BACKBONE_12K = "f427e3f7", "a1e97d6c"
+BACKBONE_3K, BACKBONE_12K, BACKBONE_JOINT_3K = "f427e3f7", "a1e97d6c", "ddff80fa"
+#: A backbone that is not the adapter's shipped file starts a training through ``model.init`` (the
+#: ``init`` lever), with its sha256 prefix as ``backbone``; each such file -> the
+#: ``scripts/pretrain_backbone.py`` arguments that make it (with ``--out`` the file).
+JOINT_3K = "baselines/weights/timesformer_jointst_simdepth_cpu.pyth"
+INIT_FILES = {JOINT_3K: "--steps 3000 --attention joint"}
 #: Variant name -> the levers it changes from OLD; each row adds one change to one above it.
 VARIANTS: dict[str, dict] = {
     "before": {},
@@ -88,6 +93,11 @@ VARIANTS.update({
     # The same at the 6-epoch budget before session 7: does a gentler fine-tune buy what 6 more epochs buy?
     "shipped_jointpos2_joint0.5_lrs0.3": {**_C, "epochs": 6, "init_lr_scale": 0.3},
 })
+_L = VARIANTS["cpu12_lrs0.3"]
+VARIANTS.update({
+    # The adapters with joint attention (3D ST, 4D full) from a backbone pretrained with joint attention.
+    "cpu12_lrs0.3_joint3k": {**_L, "init": JOINT_3K, "backbone": BACKBONE_JOINT_3K},
+})
 
 
 def lever_overrides(levers: dict, model: str) -> list[str]:
@@ -100,6 +110,7 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.loss_weights.joint={v['joint']}", f"protocol.optimizer.lr={v['lr']}",
            f"protocol.max_epochs={v['epochs']}", f"protocol.pretrained={str(v['pretrained']).lower()}",
            f"protocol.loss_weights.joint_pos={v['joint_pos']}",
+           *([f"model.init={v['init']}"] if v["init"] else []),
            *(f"+model.options.{k}={x}" for k, x in v["size"].items()),
            # Absent means 1: a variant at 1 deletes the key protocol=cpu sets (tested), which keeps the
            # resolved protocol of every variant measured before the lever existed.
@@ -109,14 +120,19 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
 
 
 def check_backbone(variant: str, shipped: Path | None) -> None:
-    """Refuse a variant measured with another shipped backbone than the one in this checkout
-    (``shipped``: the adapter's ``SHIPPED_INIT``; None where it ships none and starts at random)."""
-    want = {**OLD, **VARIANTS[variant]}["backbone"]
+    """Refuse a variant measured with another backbone than the one in this checkout: its ``init``
+    file, else the adapter's ``SHIPPED_INIT`` (``shipped``; None where it ships none and starts at random)."""
+    levers = {**OLD, **VARIANTS[variant]}
+    want = levers["backbone"]
+    shipped = Path(levers["init"]) if levers["init"] else shipped
     if want is None or shipped is None:
         return
     from benchmark.train.pretrained import file_sha256
 
     have = file_sha256(shipped)[:8] if shipped.is_file() else "missing"
+    if have != want and levers["init"]:
+        raise SystemExit(f"error: variant {variant!r} was measured with the backbone {want}, but {shipped} is "
+                         f"{have}; make it with scripts/pretrain_backbone.py {INIT_FILES[levers['init']]} --out {shipped}")
     if have != want:
         raise SystemExit(f"error: variant {variant!r} was measured with the shipped backbone {want}, but "
                          f"{shipped} is {have}; check out a revision that ships {want} to re-make it "

@@ -148,6 +148,27 @@ def test_recipe_refuses_a_variant_measured_with_another_shipped_backbone(tmp_pat
         recipe.check_backbone(current, tmp_path / "gone.pyth")
 
 
+def test_recipe_checks_a_variants_own_init_file_and_says_how_to_make_it(tmp_path, monkeypatch):
+    """A variant with an ``init`` file is checked against that file, not the adapter's shipped one."""
+    import pytest
+
+    from baselines.common import TransformerAdapter
+    from benchmark.train.pretrained import file_sha256
+
+    recipe = _script("recipe")
+    init = tmp_path / "joint.pyth"
+    monkeypatch.setitem(recipe.INIT_FILES, str(init), "--steps 30 --attention joint")
+    monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": "0123abcd"})
+    with pytest.raises(SystemExit, match=rf"variant 'joint_probe' was measured with the backbone 0123abcd, but "
+                                         rf"{init} is missing; make it with scripts/pretrain_backbone.py "
+                                         rf"--steps 30 --attention joint --out {init}"):
+        recipe.check_backbone("joint_probe", TransformerAdapter.SHIPPED_INIT)
+    init.write_bytes(b"weights")
+    monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": file_sha256(init)[:8]})
+    recipe.check_backbone("joint_probe", TransformerAdapter.SHIPPED_INIT)
+    assert f"model.init={init}" in recipe.overrides_for("joint_probe", "copilot_3d_st", "root")
+
+
 def test_joint_reference_scores_a_constant_joint_set_with_the_tables_f1():
     import numpy as np
     import pytest

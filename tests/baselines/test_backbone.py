@@ -59,14 +59,23 @@ def test_depth_targets_are_patch_means_of_standardised_depth():
     torch.testing.assert_close(target[0, 0, 2, :, 0], expected)
 
 
-def test_the_shipped_backbone_was_pretrained_on_the_committed_training_subset():
-    record = torch.load(SHIPPED_BACKBONE, map_location="cpu", weights_only=True)["copilot_bench"]
+#: The committed backbones: the shipped divided one and the joint one the recipe measures (scripts/recipe.py).
+JOINT_BACKBONE = SHIPPED_BACKBONE.with_name("timesformer_jointst_simdepth_cpu.pyth")
+
+
+@pytest.mark.parametrize("path", [SHIPPED_BACKBONE, JOINT_BACKBONE], ids=lambda p: p.stem)
+def test_the_committed_backbones_were_pretrained_on_the_committed_training_subset(path):
+    whole = torch.load(path, map_location="cpu", weights_only=True)
+    record = whole["copilot_bench"]
     assert record["format"] == FORMAT and record["data"]["subset"] == "train"
     split = load_split("synth_small")
     assert record["data"]["split_sha256"] == split.sha256
     assert record["data"]["windows"] > 0 and record["final_mse"] < record["loss_curve"][0]
-    side = json.loads(SHIPPED_BACKBONE.with_suffix(".json").read_text())
+    side = json.loads(path.with_suffix(".json").read_text())
     assert side["final_mse"] == record["final_mse"] and side["recipe"] == record["recipe"]
+    # The file layout is the one its recipe names (the shipped file predates the attention field).
+    divided = record["recipe"].get("attention", "divided") == "divided"
+    assert ("model.blocks.0.temporal_attn.qkv.weight" in whole["model_state"]) == divided
 
 
 @pytest.mark.parametrize("name", TRANSFORMERS)
