@@ -47,7 +47,8 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
             # The training's resolved config: older result files carry neither loss weights nor batches.
             protocol = yaml.safe_load((result.parents[1] / "config.yaml").read_text())["protocol"]
             found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * windows_per_epoch(protocol),
-                          "start": start_of(r["training"].get("init")), "loss": loss_of(protocol),
+                          "start": start_of(r["training"].get("init")),
+                          "loss": loss_of(protocol, pretrained=bool(r["training"].get("init"))),
                           "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
     unique = {(p["model"], p["start"], p["loss"], p["windows"]): p for p in reversed(found)}   # the first root wins
     return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["loss"], p["windows"]))
@@ -75,10 +76,12 @@ def start_of(init: dict | None) -> str:
     return "random weights" if not init else f"{Path(init['path']).name} ({init['sha256'][:8]})"
 
 
-def loss_of(protocol: dict) -> str:
-    """The loss weights a point trained with (the protocol changed them over time), e.g. ``col 5, joint 1, map 1``."""
+def loss_of(protocol: dict, *, pretrained: bool) -> str:
+    """The loss weights a point trained with (the protocol changed them over time), e.g. ``col 5, joint 1,
+    map 1``, and the fine-tune's lr scale where it started from a file and the scale is not 1."""
     weights = protocol.get("loss_weights") or {}
-    return ", ".join(f"{k} {v:g}" for k, v in weights.items())
+    scale = float((protocol.get("optimizer") or {}).get("init_lr_scale", 1.0))
+    return ", ".join(f"{k} {v:g}" for k, v in weights.items()) + (f"; backbone lr x {scale:g}" if pretrained and scale != 1 else "")
 
 
 def plot(found: list[dict], out: Path) -> None:
@@ -114,7 +117,7 @@ def plot(found: list[dict], out: Path) -> None:
 
 
 def table(found: list[dict]) -> str:
-    rows = ["| model | start | loss weights | training windows | Col (%) [95 % CI] | col AUROC [95 % CI] | train s |",
+    rows = ["| model | start | loss weights (; fine-tune) | training windows | Col (%) [95 % CI] | col AUROC [95 % CI] | train s |",
             "|---|---|---|---|---|---|---|"]
     for p in found:
         c, a = p["col"], p["auroc"]
