@@ -87,7 +87,7 @@ def loss_of(protocol: dict, *, pretrained: bool) -> str:
 def plot(found: list[dict], out: Path) -> None:
     from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 6))
     cpu = cpu_protocol()
     base = int(cpu["max_epochs"]) * windows_per_epoch(cpu)
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
@@ -111,8 +111,8 @@ def plot(found: list[dict], out: Path) -> None:
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
     # One legend under both panels: the labels (model, start, loss weights) are too long for a panel.
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.2, 1, 1))
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=1, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.27, 1, 1))
     save_png(fig, out)
 
 
