@@ -176,6 +176,7 @@ def test_recipe_checks_a_variants_own_init_file_and_says_how_to_make_it(tmp_path
     monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": file_sha256(init)[:8]})
     recipe.check_backbone("joint_probe", TransformerAdapter.SHIPPED_INIT)
     assert f"model.init={init}" in recipe.overrides_for("joint_probe", "copilot_3d_st", "root")
+    recipe.check_backbone("cpu12_lrs0.3_joint3k", None)     # the committed joint file is the one measured
 
 
 def test_joint_reference_scores_a_constant_joint_set_with_the_tables_f1():
