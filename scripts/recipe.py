@@ -139,12 +139,15 @@ def check_backbone(variant: str, shipped: Path | None) -> None:
                          f"(backbones: 3k {BACKBONE_3K}, 12k {BACKBONE_12K})")
 
 
-def overrides_for(variant: str, model: str, views: str | None) -> list[str]:
-    return [f"model={model}", *([f"model.views={views}"] if views else []), "protocol=cpu",
+def overrides_for(variant: str, model: str, views: str | None, model_keys: tuple[str, ...] = ()) -> list[str]:
+    """``model_keys``: further ``KEY=VALUE`` settings of the model (``map=false``, ``modality=depth``)."""
+    return [f"model={model}", *([f"model.views={views}"] if views else []), *(f"model.{k}" for k in model_keys),
+            "protocol=cpu",
             *lever_overrides(VARIANTS[variant], model)]
 
 
-def train_variant(variant: str, *, model: str, views: str | None, runs: Path, out: Path) -> dict:
+def train_variant(variant: str, *, model: str, views: str | None, runs: Path, out: Path,
+                  model_keys: tuple[str, ...] = ()) -> dict:
     from hydra import compose, initialize_config_module
 
     from benchmark.eval.context import prepare_data
@@ -153,13 +156,14 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     from benchmark.registry import get_adapter_factory
 
     check_backbone(variant, getattr(get_adapter_factory(model), "SHIPPED_INIT", None))
-    tag = f"{model}-{views or 'default'}__{variant}"
+    tag = "-".join([model, views or "default", *(k.replace("=", "_") for k in model_keys)]) + f"__{variant}"
     with initialize_config_module("benchmark.conf", version_base="1.3"):
-        cfg = compose("config", overrides=[*overrides_for(variant, model, views), f"paths.runs={runs / tag}"])
+        cfg = compose("config", overrides=[*overrides_for(variant, model, views, model_keys), f"paths.runs={runs / tag}"])
     context = prepare_data(cfg)
     started = time.perf_counter()
     _, record = train_or_reuse(cfg, run_paths(cfg), context)
-    summary = {"variant": variant, "model": model, "views": views, "levers": {**OLD, **VARIANTS[variant]},
+    summary = {"variant": variant, "model": model, "views": views, **({"model_keys": list(model_keys)} if model_keys else {}),
+               "levers": {**OLD, **VARIANTS[variant]},
                "train_wall_s": record.get("train_wall_s"), "wall_s_this_call": round(time.perf_counter() - started, 1),
                "convergence": record.get("convergence"), "best_epoch": record.get("best_epoch")}
     out.mkdir(parents=True, exist_ok=True)
@@ -195,7 +199,7 @@ def table(out: Path) -> str:
     for f in sorted(out.glob("*.json")):
         s = json.loads(f.read_text())
         c = s.get("convergence") or {}
-        rows.append(f"| {s['model']} | {s['views'] or 'default'} | {s['variant']} | {c.get('best_epoch')} | "
+        rows.append(f"| {s['model']} | {' '.join([s['views'] or 'default', *s.get('model_keys', [])])} | {s['variant']} | {c.get('best_epoch')} | "
                     f"{_cell(c, 'best_col_auroc', '.3f')} | {_cell(c, 'best_col_acc', '.1f', 100)} | "
                     f"{_cell(c, 'best_f1@4', '.1f', 100)} | "
                     f"{c.get('still_improving')} | {s['train_wall_s']} |")
@@ -207,16 +211,22 @@ def main() -> None:
     parser.add_argument("variants", nargs="*", help=f"any of: {', '.join(VARIANTS)}")
     parser.add_argument("--model", default="copilot_3d_st")
     parser.add_argument("--views", default=None)
+    parser.add_argument("--model-key", action="append", default=[], metavar="KEY=VALUE",
+                        help="a further model setting, e.g. map=false or modality=depth (repeatable)")
     parser.add_argument("--runs", type=Path, default=Path("runs-recipe"))
     parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu/recipe"))
     parser.add_argument("--table", action="store_true", help="print the summaries as a Markdown table")
     parser.add_argument("--stats", type=Path, metavar="DATASET", help="print input statistics of a dataset folder")
     args = parser.parse_args()
+    bad = [k for k in args.model_key if "=" not in k or not k.partition("=")[0] or not k.partition("=")[2]]
+    if bad:
+        parser.error(f"--model-key {bad[0]!r} is not KEY=VALUE (e.g. map=false, modality=depth)")
     unknown = [v for v in args.variants if v not in VARIANTS]
     if unknown:
         parser.error(f"unknown variant {unknown[0]!r}; valid: {', '.join(VARIANTS)}")
     for variant in args.variants:
-        train_variant(variant, model=args.model, views=args.views, runs=args.runs, out=args.out)
+        train_variant(variant, model=args.model, views=args.views, runs=args.runs, out=args.out,
+                      model_keys=tuple(args.model_key))
     if args.stats:
         print(json.dumps(input_stats(args.stats)))
     if args.table:

@@ -62,6 +62,14 @@ def test_pretrain_backbone_stops_on_an_empty_subset_and_on_a_diverging_loss(tiny
         script.pretrain(NaNClips(), script.PretextConfig(steps=2, batch=2), progress=False)
 
 
+def test_recipe_refuses_a_model_key_without_a_value_and_names_its_runs_by_them():
+    assert "--model-key 'map' is not KEY=VALUE (e.g. map=false, modality=depth)" in _refused(
+        "recipe.py", "--model-key", "map", "cpu12")
+    recipe = _script("recipe")
+    overrides = recipe.overrides_for("cpu12", "copilot_4d_stv_full", None, ("map=false",))
+    assert overrides[:3] == ["model=copilot_4d_stv_full", "model.map=false", "protocol=cpu"]
+
+
 def test_budget_curve_names_an_unknown_model():
     assert "invalid choice: 'vit'" in _refused("budget_curve.py", "--model", "vit")
 
