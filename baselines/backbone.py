@@ -11,6 +11,9 @@ It is saved in TimeSformer's own file layout, so the loader that maps the Kineti
 every adapter (``baselines.pretrained.map_timesformer``) maps this file the same way: spatial
 attention into the joint and within-frame stages, temporal attention into across-time, a new
 view axis starting as an identity, the first layer summed over RGB for depth input.
+``JointST`` is the same pretraining with TimeSformer's joint space-time block, in its ``jointST``
+layout (``attn`` only), for the adapters whose one attention is joint (measured, not shipped:
+docs/protocol.md, "A backbone with joint attention").
 
 Depth is a training-time target here, never an input: the RGB models still see only RGB, but they
 start from a network that was taught geometry with the simulator's depth (the RGB-vs-depth rows
@@ -104,7 +107,7 @@ def timesformer_state(model: PretextNetwork) -> dict[str, Tensor]:
         for theirs, mine in pairs:
             for field in ("weight", "bias"):
                 state[f"{blk}.{theirs}.{field}"] = ours[f"{blk}.{mine}.{field}"]
-        if ACROSS_TIME in sum(model.STAGES, ()):
+        if any(attn == "temporal_attn" for _, attn in model.FILE_STAGES):
             state[f"{blk}.temporal_fc.weight"] = torch.eye(dim)
             state[f"{blk}.temporal_fc.bias"] = torch.zeros(dim)
     return state

@@ -4,7 +4,7 @@ A divided space-time TimeSformer at ``size=cpu`` learns to regress every patch's
 single-view clips of synth_small's *training* subset (no val or test window is read), then is saved
 in TimeSformer's file layout with its provenance (dataset and split hashes, recipe, git revision,
 loss curve) under the file's ``copilot_bench`` key, a JSON copy of that record and a PNG of the
-loss beside it:
+loss beside it (``--attention joint``: TimeSformer's joint space-time block instead):
 
     .venv/bin/python scripts/pretrain_backbone.py --data data/synth_small
 
