@@ -130,13 +130,13 @@ def check_backbone(variant: str, shipped: Path | None) -> None:
     from benchmark.train.pretrained import file_sha256
 
     have = file_sha256(shipped)[:8] if shipped.is_file() else "missing"
-    if have != want and levers["init"]:
-        raise SystemExit(f"error: variant {variant!r} was measured with the backbone {want}, but {shipped} is "
-                         f"{have}; make it with scripts/pretrain_backbone.py {INIT_FILES[levers['init']]} --out {shipped}")
-    if have != want:
-        raise SystemExit(f"error: variant {variant!r} was measured with the shipped backbone {want}, but "
-                         f"{shipped} is {have}; check out a revision that ships {want} to re-make it "
-                         f"(backbones: 3k {BACKBONE_3K}, 12k {BACKBONE_12K})")
+    if have == want:
+        return
+    what, fix = (("backbone", f"make it with scripts/pretrain_backbone.py {INIT_FILES[levers['init']]} --out {shipped}")
+                 if levers["init"] else
+                 ("shipped backbone", f"check out a revision that ships {want} to re-make it "
+                                      f"(backbones: 3k {BACKBONE_3K}, 12k {BACKBONE_12K})"))
+    raise SystemExit(f"error: variant {variant!r} was measured with the {what} {want}, but {shipped} is {have}; {fix}")
 
 
 def overrides_for(variant: str, model: str, views: str | None, model_keys: tuple[str, ...] = ()) -> list[str]:
