@@ -12,8 +12,9 @@ every adapter (``baselines.pretrained.map_timesformer``) maps this file the same
 attention into the joint and within-frame stages, temporal attention into across-time, a new
 view axis starting as an identity, the first layer summed over RGB for depth input.
 ``JointST`` is the same pretraining with TimeSformer's joint space-time block, in its ``jointST``
-layout (``attn`` only), for the adapters whose one attention is joint (measured, not shipped:
-docs/protocol.md, "A backbone with joint attention").
+layout (``attn`` only): the shipped start of the adapters whose one attention is joint (3D ST, 4D
+full; docs/protocol.md, "A backbone with joint attention"), which the divided file would fill from
+its within-frame attention alone.
 
 Depth is a training-time target here, never an input: the RGB models still see only RGB, but they
 start from a network that was taught geometry with the simulator's depth (the RGB-vs-depth rows
@@ -32,8 +33,6 @@ from baselines.common import ACROSS_TIME, INPUT_STATS, SPACE_TIME, WITHIN_FRAME,
 from baselines.pretrained import TIMESFORMER_INPUT
 from benchmark.constants import ROOT_VIEW
 
-#: The shipped file (``scripts/pretrain_backbone.py`` makes it, with a JSON record and a PNG beside it).
-SHIPPED_BACKBONE = TransformerAdapter.SHIPPED_INIT
 #: The file's format tag, under the ``copilot_bench`` key next to ``model_state``.
 FORMAT = "copilot-bench TimeSformer backbone v1"
 
@@ -66,7 +65,8 @@ class JointST(PretextNetwork):
     FILE_STAGES = (("norm1", "attn"),)
 
 
-#: ``--attention`` of scripts/pretrain_backbone.py -> its network.
+#: ``--attention`` of scripts/pretrain_backbone.py -> its network (the shipped file each makes:
+#: ``baselines.common.SHIPPED_FILES``, with a JSON record and a PNG beside it).
 BACKBONES: dict[str, type[PretextNetwork]] = {"divided": DividedST, "joint": JointST}
 
 

@@ -254,6 +254,16 @@ def prediction_head(in_dim: int, hidden: int) -> nn.Sequential:
     return nn.Sequential(nn.LayerNorm(in_dim), nn.Linear(in_dim, hidden), nn.GELU(), nn.Linear(hidden, NUM_JOINTS + 1))
 
 
+#: The simulator-pretrained backbones this package ships, by the attention they were pretrained with
+#: (``scripts/pretrain_backbone.py --attention``): divided space-time fills the 4D divided adapter's
+#: across-time and within-frame stages; joint space-time fills the one joint attention of 3D ST and
+#: 4D full, which from the divided file would take its within-frame attention alone (docs/protocol.md,
+#: "A backbone with joint attention").
+SHIPPED_FILES: dict[str, Path] = {
+    "divided": Path(__file__).parent / "weights" / "timesformer_divst_simdepth_cpu.pyth",
+    "joint": Path(__file__).parent / "weights" / "timesformer_jointst_simdepth_cpu.pyth",
+}
+
 class TransformerAdapter(nn.Module):
     """TimeSformer-style backbone over tokens ``(patch, time, view)``; subclasses pick the attention
     ``STAGES`` and whether views are fused late (``LATE_FUSION``: per-view pooled features concatenated)."""
@@ -268,8 +278,9 @@ class TransformerAdapter(nn.Module):
         what="TimeSformer trained on Kinetics-600, from the model zoo of github.com/facebookresearch/TimeSformer",
     )
     #: Where ``protocol=cpu`` (``pretrained: shipped``) starts: a size=cpu TimeSformer pretrained in the
-    #: simulator to see depth in RGB (baselines/backbone.py, made by scripts/pretrain_backbone.py).
-    SHIPPED_INIT: ClassVar[Path] = Path(__file__).parent / "weights" / "timesformer_divst_simdepth_cpu.pyth"
+    #: simulator to see depth in RGB (baselines/backbone.py, made by scripts/pretrain_backbone.py), with
+    #: the attention the adapter's own stages are filled from (``SHIPPED_FILES``).
+    SHIPPED_INIT: ClassVar[Path] = SHIPPED_FILES["divided"]
 
     def __init__(
         self, *, views: tuple[str, ...], modality: str, map: bool, image_size: int, size: str, **options: Any

@@ -2,7 +2,7 @@
 inside each view; views meet only in the prediction branch (late fusion)."""
 from __future__ import annotations
 
-from baselines.common import SPACE_TIME, TransformerAdapter
+from baselines.common import SHIPPED_FILES, SPACE_TIME, TransformerAdapter
 from benchmark.registry import register_adapter
 
 
@@ -13,3 +13,4 @@ class Copilot3DSpaceTime(TransformerAdapter):
     NAME = "copilot_3d_st"
     STAGES = ((SPACE_TIME,),)
     LATE_FUSION = True
+    SHIPPED_INIT = SHIPPED_FILES["joint"]

@@ -1,7 +1,9 @@
 """The paper's 4D space-time-viewpoint backbones (Sec. 4.1): full STV attention and a divided variant."""
 from __future__ import annotations
 
-from baselines.common import ACROSS_TIME, ACROSS_VIEWS, SPACE_TIME, SPACE_VIEW, WITHIN_FRAME, TransformerAdapter
+from baselines.common import (
+    ACROSS_TIME, ACROSS_VIEWS, SHIPPED_FILES, SPACE_TIME, SPACE_VIEW, WITHIN_FRAME, TransformerAdapter,
+)
 from benchmark.registry import register_adapter
 
 
@@ -11,6 +13,7 @@ class Copilot4DFull(TransformerAdapter):
 
     NAME = "copilot_4d_stv_full"
     STAGES = ((SPACE_VIEW, SPACE_TIME),)
+    SHIPPED_INIT = SHIPPED_FILES["joint"]
 
 
 @register_adapter("copilot_4d_stv_div")

@@ -1,6 +1,6 @@
 """Pretrain the backbone that ``protocol=cpu``'s transformers start from (baselines/backbone.py).
 
-A divided space-time TimeSformer at ``size=cpu`` learns to regress every patch's depth from RGB on
+A divided (or joint) space-time TimeSformer at ``size=cpu`` learns to regress every patch's depth from RGB on
 single-view clips of synth_small's *training* subset (no val or test window is read), then is saved
 in TimeSformer's file layout with its provenance (dataset and split hashes, recipe, git revision,
 loss curve) under the file's ``copilot_bench`` key, a JSON copy of that record and a PNG of the
@@ -29,7 +29,8 @@ import torch.nn.functional as F  # noqa: E402
 from torch import Tensor, nn  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from baselines.backbone import BACKBONES, FORMAT, SHIPPED_BACKBONE, PretextNetwork, depth_targets, timesformer_state  # noqa: E402
+from baselines.backbone import BACKBONES, FORMAT, PretextNetwork, depth_targets, timesformer_state  # noqa: E402
+from baselines.common import SHIPPED_FILES  # noqa: E402
 from benchmark.atomic import atomic_write_bytes, atomic_write_json, refuse_overwrite  # noqa: E402
 from benchmark.constants import VIEWS  # noqa: E402
 from benchmark.data.format import Dataset, open_dataset  # noqa: E402
@@ -144,8 +145,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=defaults.seed)
     parser.add_argument("--attention", choices=sorted(BACKBONES), default=defaults.attention,
                         help="divided space-time (the shipped file) or joint space-time attention")
-    parser.add_argument("--out", type=Path, default=SHIPPED_BACKBONE, help="the .pyth to write (never overwritten)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="the .pyth to write (never overwritten); default: the shipped file of --attention")
     args = parser.parse_args()
+    args.out = args.out or SHIPPED_FILES[args.attention]
     for name in ("steps", "batch"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} must be at least 1, got {getattr(args, name)}")

@@ -33,6 +33,10 @@ BACKBONE_3K, BACKBONE_12K, BACKBONE_JOINT_3K = "f427e3f7", "a1e97d6c", "ddff80fa
 #: ``scripts/pretrain_backbone.py`` arguments that make it (with ``--out`` the file).
 JOINT_3K = "baselines/weights/timesformer_jointst_simdepth_cpu.pyth"
 INIT_FILES = {JOINT_3K: "--steps 3000 --attention joint"}
+#: The backbones this checkout still holds, by sha256 prefix: a variant measured when its adapter
+#: shipped one of them starts from it through ``model.init`` once the adapter ships another (3D ST
+#: and 4D full shipped the divided file until the joint one replaced it), so it re-makes the same training.
+BACKBONE_FILES = {BACKBONE_3K: "baselines/weights/timesformer_divst_simdepth_cpu.pyth", BACKBONE_JOINT_3K: JOINT_3K}
 #: Variant name -> the levers it changes from OLD; each row adds one change to one above it.
 VARIANTS: dict[str, dict] = {
     "before": {},
@@ -101,7 +105,8 @@ VARIANTS.update({
 
 
 def lever_overrides(levers: dict, model: str) -> list[str]:
-    """Hydra overrides that set every lever (Time2Col has no transformer init option)."""
+    """Hydra overrides that set every lever (Time2Col has no transformer init option); ``init``
+    is the variant's ``init_file``."""
     v = {**OLD, **levers}
     out = [f"+model.options.input_norm={str(v['input_norm']).lower()}",
            f"+protocol.optimizer.decay_all={str(v['decay_all']).lower()}",
@@ -119,21 +124,38 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
     return out if model == "time2col" else [*out, f"+model.options.init_std={v['init_std']}"]
 
 
-def check_backbone(variant: str, shipped: Path | None) -> None:
-    """Refuse a variant measured with another backbone than the one in this checkout: its ``init``
-    file, else the adapter's ``SHIPPED_INIT`` (``shipped``; None where it ships none and starts at random)."""
-    levers = {**OLD, **VARIANTS[variant]}
-    want = levers["backbone"]
-    shipped = Path(levers["init"]) if levers["init"] else shipped
-    if want is None or shipped is None:
-        return
+def _sha8(path: Path) -> str:
     from benchmark.train.pretrained import file_sha256
 
-    have = file_sha256(shipped)[:8] if shipped.is_file() else "missing"
+    return file_sha256(path)[:8] if path.is_file() else "missing"
+
+
+def init_file(variant: str, shipped: Path | None) -> str | None:
+    """The ``model.init`` a variant trains with: its ``init`` lever, else the committed file of the
+    shipped backbone it was measured with where its adapter now ships another (``BACKBONE_FILES``);
+    None where it starts from the adapter's ``SHIPPED_INIT`` (``shipped``; a missing one is refused
+    by ``check_backbone``) or at random."""
+    levers = {**OLD, **VARIANTS[variant]}
+    if levers["init"] or levers["backbone"] is None or shipped is None:
+        return levers["init"]
+    moved = BACKBONE_FILES.get(levers["backbone"])
+    return moved if moved and _sha8(shipped) not in (levers["backbone"], "missing") else None
+
+
+def check_backbone(variant: str, shipped: Path | None) -> None:
+    """Refuse a variant measured with another backbone than the one in this checkout: its
+    ``init_file``, else the adapter's ``SHIPPED_INIT`` (``shipped``; None where it ships none and
+    starts at random)."""
+    levers = {**OLD, **VARIANTS[variant]}
+    want, init = levers["backbone"], init_file(variant, shipped)
+    shipped = Path(init) if init else shipped
+    if want is None or shipped is None:
+        return
+    have = _sha8(shipped)
     if have == want:
         return
-    what, fix = (("backbone", f"make it with scripts/pretrain_backbone.py {INIT_FILES[levers['init']]} --out {shipped}")
-                 if levers["init"] else
+    what, fix = (("backbone", f"make it with scripts/pretrain_backbone.py {INIT_FILES[init]} --out {shipped}")
+                 if init in INIT_FILES else
                  ("shipped backbone", f"check out a revision that ships {want} to re-make it "
                                       f"(backbones: 3k {BACKBONE_3K}, 12k {BACKBONE_12K})"))
     raise SystemExit(f"error: variant {variant!r} was measured with the {what} {want}, but {shipped} is {have}; {fix}")
@@ -141,9 +163,12 @@ def check_backbone(variant: str, shipped: Path | None) -> None:
 
 def overrides_for(variant: str, model: str, views: str | None, model_keys: tuple[str, ...] = ()) -> list[str]:
     """``model_keys``: further ``KEY=VALUE`` settings of the model (``map=false``, ``modality=depth``)."""
+    from benchmark.registry import get_adapter_factory
+
+    init = init_file(variant, getattr(get_adapter_factory(model), "SHIPPED_INIT", None))
     return [f"model={model}", *([f"model.views={views}"] if views else []), *(f"model.{k}" for k in model_keys),
             "protocol=cpu",
-            *lever_overrides(VARIANTS[variant], model)]
+            *lever_overrides({**VARIANTS[variant], "init": init}, model)]
 
 
 def train_variant(variant: str, *, model: str, views: str | None, runs: Path, out: Path,

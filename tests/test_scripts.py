@@ -165,6 +165,29 @@ def test_recipe_refuses_a_variant_measured_with_another_shipped_backbone(tmp_pat
         recipe.check_backbone(current, tmp_path / "gone.pyth")
 
 
+def test_a_recipe_variant_keeps_its_backbone_after_its_adapter_ships_another():
+    """3D ST and 4D full ship the joint backbone; a variant measured on them with the divided file
+    starts from that file through model.init (the same tensors), and one whose file is gone is refused."""
+    import pytest
+
+    from baselines.common import SHIPPED_FILES
+
+    recipe = _script("recipe")
+    joint, divided = SHIPPED_FILES["joint"], SHIPPED_FILES["divided"]
+    assert recipe.init_file("cpu12_lrs0.3", joint) == recipe.BACKBONE_FILES[recipe.BACKBONE_3K]
+    assert Path(recipe.BACKBONE_FILES[recipe.BACKBONE_3K]).absolute() == divided
+    assert recipe.init_file("cpu12_lrs0.3", divided) is None          # still its adapter's shipped file
+    assert recipe.init_file("cpu12_lrs0.3", None) is None             # Time2Col ships none
+    assert recipe.init_file("cpu12_lrs0.3_joint3k", divided) == recipe.JOINT_3K
+    assert f"model.init={recipe.BACKBONE_FILES[recipe.BACKBONE_3K]}" in recipe.overrides_for(
+        "cpu12_lrs0.3", "copilot_4d_stv_full", None)
+    assert not any(o.startswith("model.init=") for o in recipe.overrides_for("cpu12_lrs0.3", "copilot_4d_stv_div", None))
+    recipe.check_backbone("cpu12_lrs0.3", joint)
+    with pytest.raises(SystemExit, match=rf"variant 'shipped12k' was measured with the shipped backbone "
+                                         rf"{recipe.BACKBONE_12K}, but {joint} is {recipe.BACKBONE_JOINT_3K}"):
+        recipe.check_backbone("shipped12k", joint)
+
+
 def test_recipe_checks_a_variants_own_init_file_and_says_how_to_make_it(tmp_path, monkeypatch):
     """A variant with an ``init`` file is checked against that file, not the adapter's shipped one."""
     import pytest

@@ -8,18 +8,20 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from baselines.backbone import BACKBONES, FORMAT, SHIPPED_BACKBONE, depth_targets, timesformer_state
-from baselines.common import INPUT_STATS, TransformerAdapter
+from baselines.backbone import BACKBONES, FORMAT, depth_targets, timesformer_state
+from baselines.common import INPUT_STATS, SHIPPED_FILES
 from baselines.pretrained import map_timesformer
 from benchmark.conf import compose_option
 from benchmark.constants import NUM_FRAMES
 from benchmark.data.splits import load_split
 from benchmark.errors import BenchmarkError
-from benchmark.registry import build_adapter
+from benchmark.registry import build_adapter, get_adapter_factory
 from benchmark.train.pretrained import InitFile, file_sha256, load_init, resolve_init
 
 SHIPPED = OmegaConf.create({"name": "cpu", "pretrained": "shipped"})
-TRANSFORMERS = ("copilot_3d_st", "copilot_4d_stv_full", "copilot_4d_stv_div")
+#: Each transformer -> the attention of the shipped backbone it starts from: joint where its one
+#: attention is joint (3D ST, 4D full), divided for the divided adapter.
+TRANSFORMERS = {"copilot_3d_st": "joint", "copilot_4d_stv_full": "joint", "copilot_4d_stv_div": "divided"}
 
 
 def model_cfg(name: str, *, size: str = "cpu", **kw) -> dict:
@@ -59,12 +61,13 @@ def test_depth_targets_are_patch_means_of_standardised_depth():
     torch.testing.assert_close(target[0, 0, 2, :, 0], expected)
 
 
-#: The committed backbones: the shipped divided one and the joint one the recipe measures (scripts/recipe.py).
-JOINT_BACKBONE = SHIPPED_BACKBONE.with_name("timesformer_jointst_simdepth_cpu.pyth")
+def test_every_pretraining_attention_ships_a_file():
+    assert BACKBONES.keys() == SHIPPED_FILES.keys()
 
 
-@pytest.mark.parametrize("path", [SHIPPED_BACKBONE, JOINT_BACKBONE], ids=lambda p: p.stem)
-def test_the_committed_backbones_were_pretrained_on_the_committed_training_subset(path):
+@pytest.mark.parametrize("attention", sorted(SHIPPED_FILES))
+def test_the_committed_backbones_were_pretrained_on_the_committed_training_subset(attention):
+    path = SHIPPED_FILES[attention]
     whole = torch.load(path, map_location="cpu", weights_only=True)
     record = whole["copilot_bench"]
     assert record["format"] == FORMAT and record["data"]["subset"] == "train"
@@ -73,21 +76,25 @@ def test_the_committed_backbones_were_pretrained_on_the_committed_training_subse
     assert record["data"]["windows"] > 0 and record["final_mse"] < record["loss_curve"][0]
     side = json.loads(path.with_suffix(".json").read_text())
     assert side["final_mse"] == record["final_mse"] and side["recipe"] == record["recipe"]
-    # The file layout is the one its recipe names (the shipped file predates the attention field).
-    divided = record["recipe"].get("attention", "divided") == "divided"
-    assert ("model.blocks.0.temporal_attn.qkv.weight" in whole["model_state"]) == divided
+    # The file layout is the one its recipe names (the divided file predates the attention field).
+    assert record["recipe"].get("attention", "divided") == attention
+    assert ("model.blocks.0.temporal_attn.qkv.weight" in whole["model_state"]) == (attention == "divided")
 
 
 @pytest.mark.parametrize("name", TRANSFORMERS)
 @pytest.mark.parametrize("modality", ["rgb", "depth"])
-def test_protocol_cpu_starts_every_transformer_from_the_shipped_backbone(name, modality):
+def test_protocol_cpu_starts_every_transformer_from_the_backbone_of_its_attention(name, modality):
+    """Every tensor of the file is used: an adapter with joint attention started from the divided
+    file would leave its across-time attention unused."""
     assert compose_option("protocol", "cpu")["pretrained"] == "shipped"
     init = resolve_init(model_cfg(name, modality=modality), SHIPPED, pretrained_dir="nowhere")
-    assert init == InitFile(path=SHIPPED_BACKBONE.absolute(), sha256=file_sha256(SHIPPED_BACKBONE), shipped=True)
+    path = SHIPPED_FILES[TRANSFORMERS[name]]
+    assert init == InitFile(path=path.absolute(), sha256=file_sha256(path), shipped=True)
     adapter = build_adapter(name, views="all", modality=modality, map=True, image_size=64, size="cpu")
     record, loaded = load_init(adapter, init, verbose=False)
     assert record["loaded"] == len(loaded) >= 30 and all(n.startswith(("pos_view", "head.", "map_head.")) for n in record["new"])
     assert loaded.isdisjoint(record["new"]) and loaded <= set(adapter.state_dict())
+    assert record["unused"] == []
 
 
 def test_adapters_without_shipped_weights_start_from_random_weights():
@@ -106,7 +113,7 @@ def test_a_bad_pretrained_mode_names_the_valid_ones():
 
 
 def test_a_missing_shipped_file_says_what_makes_it(monkeypatch, tmp_path):
-    monkeypatch.setattr(TransformerAdapter, "SHIPPED_INIT", tmp_path / "gone.pyth")
+    monkeypatch.setattr(get_adapter_factory("copilot_3d_st"), "SHIPPED_INIT", tmp_path / "gone.pyth")
     with pytest.raises(BenchmarkError, match=r"starts copilot_3d_st from the weights it ships, .*gone.pyth, which is "
                                              r"missing \(scripts/pretrain_backbone.py makes it\); "
                                              r"protocol.pretrained=false"):
