@@ -24,7 +24,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
        "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False, "backbone": None,
-       "joint_pos": 1.0, "init_lr_scale": 1.0, "init": None}
+       "joint_pos": 1.0, "init_lr_scale": 1.0, "init": None, "map": 1.0}
 #: sha256 prefixes of the backbones shipped so far (``SHIPPED_INIT``): a variant that starts from the
 #: shipped file names the one it was measured with, so it cannot silently re-train from another.
 BACKBONE_3K, BACKBONE_12K, BACKBONE_JOINT_3K = "f427e3f7", "a1e97d6c", "ddff80fa"
@@ -101,6 +101,8 @@ _L = VARIANTS["cpu12_lrs0.3"]
 VARIANTS.update({
     # The adapters with joint attention (3D ST, 4D full) from a backbone pretrained with joint attention.
     "cpu12_lrs0.3_joint3k": {**_L, "init": JOINT_3K, "backbone": BACKBONE_JOINT_3K},
+    # ... with the map term doubled: the paper's model's map KL (2.74 on unseen scenes) against its 2.0 target.
+    "cpu12_lrs0.3_joint3k_map2": {**_L, "init": JOINT_3K, "backbone": BACKBONE_JOINT_3K, "map": 2.0},
 })
 
 
@@ -114,7 +116,7 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.limit_val_batches={v['val_batches']}", f"protocol.loss_weights.col={v['col']}",
            f"protocol.loss_weights.joint={v['joint']}", f"protocol.optimizer.lr={v['lr']}",
            f"protocol.max_epochs={v['epochs']}", f"protocol.pretrained={str(v['pretrained']).lower()}",
-           f"protocol.loss_weights.joint_pos={v['joint_pos']}",
+           f"protocol.loss_weights.joint_pos={v['joint_pos']}", f"protocol.loss_weights.map={v['map']}",
            *([f"model.init={v['init']}"] if v["init"] else []),
            *(f"+model.options.{k}={x}" for k, x in v["size"].items()),
            # Absent means 1: a variant at 1 deletes the key protocol=cpu sets (tested), which keeps the
