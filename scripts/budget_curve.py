@@ -48,10 +48,10 @@ def points(runs: Path, base_runs: list[Path]) -> list[dict]:
             protocol = yaml.safe_load((result.parents[1] / "config.yaml").read_text())["protocol"]
             found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * windows_per_epoch(protocol),
                           "start": start_of(r["training"].get("init")),
-                          "loss": loss_of(protocol, pretrained=bool(r["training"].get("init"))),
+                          "recipe": recipe_of(protocol, pretrained=bool(r["training"].get("init"))),
                           "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
-    unique = {(p["model"], p["start"], p["loss"], p["windows"]): p for p in reversed(found)}   # the first root wins
-    return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["loss"], p["windows"]))
+    unique = {(p["model"], p["start"], p["recipe"], p["windows"]): p for p in reversed(found)}   # the first root wins
+    return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["recipe"], p["windows"]))
 
 
 def cpu_protocol() -> dict:
@@ -76,8 +76,8 @@ def start_of(init: dict | None) -> str:
     return "random weights" if not init else f"{Path(init['path']).name} ({init['sha256'][:8]})"
 
 
-def loss_of(protocol: dict, *, pretrained: bool) -> str:
-    """The loss weights a point trained with (the protocol changed them over time), e.g. ``col 5, joint 1,
+def recipe_of(protocol: dict, *, pretrained: bool) -> str:
+    """A point's recipe: the loss weights it trained with (the protocol changed them over time), e.g. ``col 5, joint 1,
     map 1``, and the fine-tune's lr scale where it started from a file and the scale is not 1."""
     weights = protocol.get("loss_weights") or {}
     scale = float((protocol.get("optimizer") or {}).get("init_lr_scale", 1.0))
@@ -92,12 +92,12 @@ def plot(found: list[dict], out: Path) -> None:
     base = int(cpu["max_epochs"]) * windows_per_epoch(cpu)
     for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
         scale = 100 if key == "col" else 1
-        lines = {(p["model"], p["start"], p["loss"]): LABELS[p["model"]] for p in found}
-        several = len({line[2] for line in lines}) > 1   # name the loss weights only where they differ
-        for (model, start, loss), label in lines.items():
-            pts = [p for p in found if (p["model"], p["start"], p["loss"]) == (model, start, loss)]
+        lines = {(p["model"], p["start"], p["recipe"]): LABELS[p["model"]] for p in found}
+        several = len({line[2] for line in lines}) > 1   # name the recipe only where it differs
+        for (model, start, recipe), label in lines.items():
+            pts = [p for p in found if (p["model"], p["start"], p["recipe"]) == (model, start, recipe)]
             label += "" if start == "random weights" else ", shipped backbone"
-            label += f" ({loss})" if several else ""
+            label += f" ({recipe})" if several else ""
             x = [p["windows"] for p in pts]
             y = [p[key]["value"] * scale for p in pts]
             err = [[(p[key]["value"] - p[key]["ci_low"]) * scale for p in pts],
@@ -121,7 +121,7 @@ def table(found: list[dict]) -> str:
             "|---|---|---|---|---|---|---|"]
     for p in found:
         c, a = p["col"], p["auroc"]
-        rows.append(f"| {LABELS[p['model']]} | {p['start']} | {p['loss']} | {p['windows']:,} | {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, "
+        rows.append(f"| {LABELS[p['model']]} | {p['start']} | {p['recipe']} | {p['windows']:,} | {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, "
                     f"{100 * c['ci_high']:.1f}] | {a['value']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}] | {p['train_s']:.0f} |")
     return "\n".join(rows)
 

@@ -93,9 +93,9 @@ def test_budget_curve_names_a_fine_tunes_lr_scale_so_its_points_are_another_line
     """Two trainings that differ only in init_lr_scale are two lines (they collided as one point)."""
     script = _script("budget_curve")
     protocol = {"loss_weights": {"col": 5.0, "joint": 0.5}, "optimizer": {"lr": 1e-3, "init_lr_scale": 0.3}}
-    assert script.loss_of(protocol, pretrained=True) == "col 5, joint 0.5; backbone lr x 0.3"
-    assert script.loss_of(protocol, pretrained=False) == "col 5, joint 0.5"       # nothing loaded, nothing scaled
-    assert script.loss_of({**protocol, "optimizer": {"lr": 1e-3}}, pretrained=True) == "col 5, joint 0.5"
+    assert script.recipe_of(protocol, pretrained=True) == "col 5, joint 0.5; backbone lr x 0.3"
+    assert script.recipe_of(protocol, pretrained=False) == "col 5, joint 0.5"       # nothing loaded, nothing scaled
+    assert script.recipe_of({**protocol, "optimizer": {"lr": 1e-3}}, pretrained=True) == "col 5, joint 0.5"
 
 
 def _script(name: str):
