@@ -84,6 +84,12 @@ def recipe_of(protocol: dict, *, pretrained: bool) -> str:
     return ", ".join(f"{k} {v:g}" for k, v in weights.items()) + (f"; backbone lr x {scale:g}" if pretrained and scale != 1 else "")
 
 
+def line_label(model_label: str, start: str, recipe: str | None) -> str:
+    """A line's legend entry: the model, the file it started from (two backbones share a recipe) and
+    the recipe where lines differ in it."""
+    return model_label + ("" if start == "random weights" else f", from {start}") + (f" ({recipe})" if recipe else "")
+
+
 def plot(found: list[dict], out: Path) -> None:
     from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
 
@@ -96,8 +102,7 @@ def plot(found: list[dict], out: Path) -> None:
         several = len({line[2] for line in lines}) > 1   # name the recipe only where it differs
         for (model, start, recipe), label in lines.items():
             pts = [p for p in found if (p["model"], p["start"], p["recipe"]) == (model, start, recipe)]
-            label += "" if start == "random weights" else ", shipped backbone"
-            label += f" ({recipe})" if several else ""
+            label = line_label(label, start, recipe if several else None)
             x = [p["windows"] for p in pts]
             y = [p[key]["value"] * scale for p in pts]
             err = [[(p[key]["value"] - p[key]["ci_low"]) * scale for p in pts],

@@ -89,6 +89,14 @@ def test_budget_curve_scales_the_cpu_protocols_own_epochs(monkeypatch, tmp_path)
     assert "protocol.max_epochs=24" in calls[0] and f"paths.runs={tmp_path / '24ep'}" in calls[0]
 
 
+def test_budget_curve_names_the_file_a_line_started_from():
+    """The divided and the joint backbone share a recipe; their lines must not share a legend entry."""
+    script = _script("budget_curve")
+    assert script.line_label("4D full", "a.pyth (0123abcd)", None) == "4D full, from a.pyth (0123abcd)"
+    assert script.line_label("4D full", "a.pyth (0123abcd)", None) != script.line_label("4D full", "b.pyth (4567ef01)", None)
+    assert script.line_label("Time2Col", "random weights", "col 5") == "Time2Col (col 5)"
+
+
 def test_budget_curve_names_a_fine_tunes_lr_scale_so_its_points_are_another_line():
     """Two trainings that differ only in init_lr_scale are two lines (they collided as one point)."""
     script = _script("budget_curve")
