@@ -9,10 +9,11 @@
 # fp32 eager (bf16 autocast is far slower on CPUs without AMX).
 name: cpu
 size: cpu
-# Every transformer starts from the shipped simulator-pretrained backbone (SHIPPED_INIT: a size=cpu
-# divided space-time TimeSformer taught to regress patch depth from RGB on the training subset,
-# baselines/backbone.py), as the paper's start from Kinetics-600; Time2Col and adapters that ship
-# no weights start from random weights; pretrained=false trains every adapter from scratch.
+# Every transformer starts from a shipped simulator-pretrained backbone (SHIPPED_INIT: a size=cpu
+# TimeSformer taught to regress patch depth from RGB on the training subset, baselines/backbone.py),
+# as the paper's start from Kinetics-600: with joint space-time attention for 3D ST and 4D full
+# (val col BCE lower on all six of their rows), divided for 4D divided; Time2Col and adapters that
+# ship no weights start from random weights; pretrained=false trains every adapter from scratch.
 pretrained: shipped
 image_size: 64
 batch_size: 8
