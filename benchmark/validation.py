@@ -162,6 +162,10 @@ def number(low: float, *, above: bool = False, below: float | None = None) -> Ch
     return check
 
 
+def fraction(v: Any) -> str | None:
+    return None if _is_number(v) and 0 <= v <= 1 else "must be a number in [0, 1]"
+
+
 def boolean(v: Any) -> str | None:
     return None if isinstance(v, bool) else "must be true or false"
 
@@ -256,6 +260,7 @@ SETTINGS: dict[str, Check] = {
     "protocol.scheduler.warmup_fraction": number(0.0, below=1.0),
     "protocol.loss_weights.col": number(0.0), "protocol.loss_weights.joint": number(0.0),
     "protocol.loss_weights.map": number(0.0), "protocol.loss_weights.joint_pos": optional(number(0.0, above=True)),
+    "protocol.augment.color": optional(fraction), "protocol.augment.shuffle": optional(fraction),
     "protocol.monitor.metric": choice(MONITOR_METRICS), "protocol.monitor.mode": choice(("min", "max")),
     "trainer.devices": devices, "trainer.num_nodes": integer(1), "trainer.deterministic": boolean,
     "trainer.log_every_n_steps": integer(1),

@@ -24,7 +24,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
        "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False, "backbone": None,
-       "joint_pos": 1.0, "init_lr_scale": 1.0, "init": None, "map": 1.0}
+       "joint_pos": 1.0, "init_lr_scale": 1.0, "init": None, "map": 1.0, "color": 0.0, "shuffle": 0.0}
 #: sha256 prefixes of the backbones shipped so far (``SHIPPED_INIT``): a variant that starts from the
 #: shipped file names the one it was measured with, so it cannot silently re-train from another.
 BACKBONE_3K, BACKBONE_12K, BACKBONE_JOINT_3K = "f427e3f7", "a1e97d6c", "ddff80fa"
@@ -104,6 +104,17 @@ VARIANTS.update({
     # ... with the map term doubled: the paper's model's map KL (2.74 on unseen scenes) against its 2.0 target.
     "cpu12_lrs0.3_joint3k_map2": {**_L, "init": JOINT_3K, "backbone": BACKBONE_JOINT_3K, "map": 2.0},
 })
+#: The committed protocol=cpu since f69361e for 3D ST and 4D full (the joint backbone is their
+#: SHIPPED_INIT; named here through ``init``, so the variants keep it whatever ships next).
+_J = VARIANTS["cpu12_lrs0.3_joint3k"]
+VARIANTS.update({
+    # Training clips recoloured (benchmark/train/augment.py): the RGB rows lost Col on unseen scenes
+    # with the joint backbone, and scenes differ in colours and textures. Per-channel gains and a shift,
+    # the channels permuted in half of the clips, and both.
+    "cpu12_lrs0.3_joint3k_color0.4": {**_J, "color": 0.4},
+    "cpu12_lrs0.3_joint3k_shuffle0.5": {**_J, "shuffle": 0.5},
+    "cpu12_lrs0.3_joint3k_color0.4_shuffle0.5": {**_J, "color": 0.4, "shuffle": 0.5},
+})
 
 
 def lever_overrides(levers: dict, model: str) -> list[str]:
@@ -119,6 +130,8 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
            f"protocol.loss_weights.joint_pos={v['joint_pos']}", f"protocol.loss_weights.map={v['map']}",
            *([f"model.init={v['init']}"] if v["init"] else []),
            *(f"+model.options.{k}={x}" for k, x in v["size"].items()),
+           # Absent means off, so every variant measured before the lever keeps its resolved protocol.
+           *(f"+protocol.augment.{k}={v[k]}" for k in ("color", "shuffle") if v[k]),
            # Absent means 1: a variant at 1 deletes the key protocol=cpu sets (tested), which keeps the
            # resolved protocol of every variant measured before the lever existed.
            (f"protocol.optimizer.init_lr_scale={v['init_lr_scale']}" if v["init_lr_scale"] != 1.0

@@ -17,6 +17,7 @@ from torch import nn
 
 from benchmark.contract import AdapterOutput, validate_output
 from benchmark.errors import BenchmarkError
+from benchmark.train.augment import ColorAugment
 from benchmark.train.losses import LossWeights, collision_loss
 
 OPTIMIZERS = ("adamw", "sgd")
@@ -30,7 +31,8 @@ NO_DECAY_MARKERS = ("pos_",)
 class CollisionModule(L.LightningModule):
     def __init__(self, *, adapter: nn.Module, adapter_name: str, optimizer: Mapping[str, Any],
                  scheduler: Mapping[str, Any], image_size: int,
-                 loss_weights: Mapping[str, float] | None = None, loaded: Collection[str] = ()) -> None:
+                 loss_weights: Mapping[str, float] | None = None, loaded: Collection[str] = (),
+                 augment: Mapping[str, float] | None = None) -> None:
         super().__init__()
         self.adapter = adapter
         #: The adapter's tensors its init file gave it (``optimizer.init_lr_scale`` scales their lr).
@@ -40,6 +42,8 @@ class CollisionModule(L.LightningModule):
         self.scheduler_cfg = dict(scheduler)
         self.image_size = image_size
         self.loss_weights = LossWeights(**dict(loss_weights or {}))
+        #: Recolours training clips only (the protocol's ``augment``; off when absent).
+        self.augment = ColorAugment.from_config(augment)
         self._val_outputs: list[dict[str, torch.Tensor]] = []
         check_optim_names(self.optimizer_cfg, self.scheduler_cfg)
 
@@ -68,6 +72,8 @@ class CollisionModule(L.LightningModule):
         return terms.total, out
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
+        if self.augment.active:
+            batch = {**batch, "frames": self.augment(batch["frames"])}
         return self._step(batch, "train")[0]
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:

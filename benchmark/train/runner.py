@@ -185,7 +185,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         module = CollisionModule(adapter=adapter, adapter_name=adapter_name(model),
                                  optimizer=proto.optimizer, scheduler=proto.scheduler,
                                  image_size=int(proto.image_size), loss_weights=proto.get("loss_weights"),
-                                 loaded=loaded)
+                                 loaded=loaded, augment=proto.get("augment"))
         monitor = dict(proto.get("monitor") or {"metric": "val/loss", "mode": "min"})
         train_loader = window_loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
         val_loader = window_loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
