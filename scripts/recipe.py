@@ -109,11 +109,10 @@ VARIANTS.update({
 _J = VARIANTS["cpu12_lrs0.3_joint3k"]
 VARIANTS.update({
     # Training clips recoloured (benchmark/train/augment.py): the RGB rows lost Col on unseen scenes
-    # with the joint backbone, and scenes differ in colours and textures. Per-channel gains and a shift,
-    # the channels permuted in half of the clips, and both.
+    # with the joint backbone, and scenes differ in colours and textures. Per-channel gains and a shift;
+    # the channels permuted in half of the clips.
     "cpu12_lrs0.3_joint3k_color0.4": {**_J, "color": 0.4},
     "cpu12_lrs0.3_joint3k_shuffle0.5": {**_J, "shuffle": 0.5},
-    "cpu12_lrs0.3_joint3k_color0.4_shuffle0.5": {**_J, "color": 0.4, "shuffle": 0.5},
 })
 
 

@@ -280,6 +280,6 @@ def test_recipe_variants_spell_out_every_lever_the_protocol_sets():
     # Augmentation is absent unless a variant sets it, so earlier variants resolve as they did.
     assert "augment" not in scaled.protocol and "augment" not in final.protocol
     with initialize_config_module("benchmark.conf", version_base="1.3"):
-        both = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_color0.4_shuffle0.5",
-                                                                "copilot_3d_st", "root"))
-    assert dict(both.protocol.augment) == {"color": 0.4, "shuffle": 0.5}
+        color = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_color0.4", "copilot_3d_st", "root"))
+        shuffle = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_shuffle0.5", "time2col", "root"))
+    assert dict(color.protocol.augment) == {"color": 0.4} and dict(shuffle.protocol.augment) == {"shuffle": 0.5}

@@ -41,12 +41,26 @@ def package_versions() -> dict[str, str | None]:
     return versions
 
 
+def cpu_model() -> str | None:
+    """The CPU's model name (Linux ``/proc/cpuinfo``; ``platform.processor()`` says only "x86_64" there)."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return platform.processor() or None
+    return next((line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")), None)
+
+
 def hardware() -> dict[str, object]:
+    """The machine, with what decides fp32 CPU results: the same seed and data re-make a training bit
+    for bit on the same ``cpu_capability`` (torch's kernel set, e.g. AVX2 / AVX512) and thread count,
+    only to float rounding otherwise (README, the main job)."""
     import torch
 
     info: dict[str, object] = {
         "machine": platform.machine(),
         "processor": platform.processor() or platform.machine(),
+        "cpu_model": cpu_model(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "cpu_count": os.cpu_count(),
         "torch_threads": torch.get_num_threads(),
         "cuda": torch.cuda.is_available(),

@@ -62,3 +62,7 @@ def test_provenance_has_revision_packages_and_hardware():
     assert {"git_revision", "git_dirty", "packages", "hardware", "python"} <= set(info)
     assert info["packages"]["torch"]
     assert info["hardware"]["cpu_count"] >= 1
+    # Which CPU and kernel set made a number: fp32 trainings are bit-identical only on the same kernels.
+    assert info["hardware"]["cpu_capability"] in {"DEFAULT", "VSX", "Z VECTOR", "NO AVX", "AVX2", "AVX512", "SVE256"}
+    model = info["hardware"]["cpu_model"]
+    assert model is None or (isinstance(model, str) and model and model != "x86_64")
