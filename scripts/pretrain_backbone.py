@@ -38,6 +38,7 @@ from benchmark.data.loader import WindowDataset  # noqa: E402
 from benchmark.data.splits import Split, split_for_dataset  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
 from benchmark.results.provenance import provenance  # noqa: E402
+from benchmark.train.augment import ColorAugment  # noqa: E402
 from benchmark.train.module import parameter_groups, warmup_cosine  # noqa: E402
 
 #: The subset the pretext reads: the one every benchmark training already learns from.
@@ -58,6 +59,9 @@ class PretextConfig:
     size: str = "cpu"
     image_size: int = 64
     attention: str = "divided"
+    #: The fraction of clips whose RGB channels are permuted (``benchmark.train.augment``; 0: none,
+    #: as the shipped files were made), so the depth features cannot lean on the scenes' colours.
+    shuffle: float = 0.0
 
 
 class ClipSampler:
@@ -92,11 +96,14 @@ def pretrain(sampler: ClipSampler, cfg: PretextConfig, *, progress: bool = True)
     opt = torch.optim.AdamW(params, lr=cfg.lr)
     warmup = min(int(cfg.warmup_fraction * cfg.steps), cfg.steps - 1)
     schedule = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, warmup, cfg.steps))
+    recolour = ColorAugment(shuffle=cfg.shuffle)   # off at 0: draws nothing, so the shipped files re-make
     model.train()
     losses: list[float] = []
     bar = tqdm(range(cfg.steps), desc="pretrain", unit="step", disable=not progress)
     for step in bar:
         rgb, depth = sampler.batch(cfg.batch)
+        if recolour.active:
+            rgb = recolour(rgb, sampler.generator)
         loss = F.mse_loss(readout(model.features(rgb)), depth_targets(depth, model.cfg.patch))
         if not math.isfinite(loss.item()):
             raise BenchmarkError(f"pretraining diverged at step {step}: loss {loss.item()}; try a lower --lr than {cfg.lr}")
@@ -120,7 +127,8 @@ def plot(points: list[float], every: int, path: Path, title: str) -> None:
 
     fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
     ax.plot([every * (i + 0.5) for i in range(len(points))], points)
-    ax.set(xlabel="step", ylabel=f"depth MSE (mean of {every} steps)", title=title)
+    ax.set(xlabel="step", ylabel=f"depth MSE (mean of {every} steps)")
+    ax.set_title(title, fontsize=8)   # a long file name stays inside the figure
     ax.grid(alpha=0.3)
     fig.tight_layout()
     save_png(fig, path)
@@ -145,6 +153,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=defaults.seed)
     parser.add_argument("--attention", choices=sorted(BACKBONES), default=defaults.attention,
                         help="divided space-time (the shipped file) or joint space-time attention")
+    parser.add_argument("--shuffle", type=float, default=defaults.shuffle,
+                        help="fraction of clips whose RGB channels are permuted (default 0: none)")
     parser.add_argument("--out", type=Path, default=None,
                         help="the .pyth to write (never overwritten); default: the shipped file of --attention")
     args = parser.parse_args()
@@ -154,11 +164,14 @@ def main() -> None:
             parser.error(f"--{name} must be at least 1, got {getattr(args, name)}")
     if not args.lr > 0:
         parser.error(f"--lr must be > 0, got {args.lr}")
+    if not 0 <= args.shuffle <= 1:
+        parser.error(f"--shuffle must lie in [0, 1], got {args.shuffle}")
     try:
         refuse_overwrite(args.out, hint="pass --out elsewhere or delete it first")
         dataset = open_dataset(args.data)
         split = split_for_dataset(dataset)
-        cfg = PretextConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, attention=args.attention)
+        cfg = PretextConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, attention=args.attention,
+                           shuffle=args.shuffle)
         sampler = ClipSampler(dataset, split, SUBSET, seed=cfg.seed)
     except BenchmarkError as exc:
         parser.exit(2, f"error: {exc}\n")

@@ -30,6 +30,7 @@ def test_distill_probe_refuses_no_pretraining():
 def test_pretrain_backbone_refuses_bad_arguments_and_an_existing_file(tmp_path):
     assert "--steps must be at least 1, got 0" in _refused("pretrain_backbone.py", "--steps", "0")
     assert "--lr must be > 0, got -1.0" in _refused("pretrain_backbone.py", "--lr", "-1")
+    assert "--shuffle must lie in [0, 1], got 1.5" in _refused("pretrain_backbone.py", "--shuffle", "1.5")
     existing = tmp_path / "backbone.pyth"
     existing.write_bytes(b"finished")
     assert f"refusing to overwrite finished file {existing}; pass --out elsewhere" in _refused("pretrain_backbone.py", "--out", str(existing))
