@@ -107,6 +107,13 @@ def test_budget_curve_names_a_fine_tunes_lr_scale_so_its_points_are_another_line
     assert script.recipe_of({**protocol, "optimizer": {"lr": 1e-3}}, pretrained=True) == "col 5, joint 0.5"
 
 
+def test_budget_curve_names_a_recolouring_so_its_points_are_another_line():
+    script = _script("budget_curve")
+    protocol = {"loss_weights": {"col": 5.0}, "optimizer": {"lr": 1e-3}}
+    assert script.recipe_of({**protocol, "augment": {"shuffle": 0.5, "color": 0.0}}, pretrained=False) == "col 5; augment shuffle 0.5"
+    assert script.recipe_of({**protocol, "augment": {"color": 0.0}}, pretrained=False) == "col 5"   # off is no recolouring
+
+
 def _script(name: str):
     """scripts/<name>.py as a module, called in-process (a subprocess would re-import torch)."""
     import importlib.util

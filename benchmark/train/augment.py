@@ -10,7 +10,7 @@ unchanged; val, test, ``avoid`` and ``predict`` never see it.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import torch
@@ -28,14 +28,17 @@ class ColorAugment:
     shuffle: float = 0.0
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.color <= 1.0:
-            raise BenchmarkError(f"protocol.augment.color={self.color}: must lie in [0, 1] (0 is off)")
-        if not 0.0 <= self.shuffle <= 1.0:
-            raise BenchmarkError(f"protocol.augment.shuffle={self.shuffle}: must lie in [0, 1] (0 is off)")
+        for name in self.keys():
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise BenchmarkError(f"protocol.augment.{name}={getattr(self, name)}: must lie in [0, 1] (0 is off)")
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any] | None) -> ColorAugment:
-        known = {"color", "shuffle"}
+        known = set(cls.keys())
         unknown = sorted(set(cfg or {}) - known)
         if unknown:
             raise BenchmarkError(f"protocol.augment.{unknown[0]}: unknown key; valid: {', '.join(sorted(known))}")
@@ -58,7 +61,7 @@ class ColorAugment:
             perm = torch.where(swap[:, None], perm, torch.arange(3, device=frames.device))
             out = torch.take_along_dim(out, perm[:, None, None, :, None, None], dim=3)
         if self.color > 0.0:
-            gain = 1.0 + self.color * (2.0 * torch.rand(b, 3, **opts) - 1.0)
-            shift = self.color * (torch.rand(b, 1, **opts) - 0.5)
-            out = out * gain[:, None, None, :, None, None].to(out.dtype) + shift[:, None, None, :, None, None].to(out.dtype)
+            gain = 1.0 + self.color * (2.0 * torch.rand(b, 3, dtype=out.dtype, **opts) - 1.0)
+            shift = self.color * (torch.rand(b, 1, dtype=out.dtype, **opts) - 0.5)
+            out = out * gain[:, None, None, :, None, None] + shift[:, None, None, :, None, None]
         return out.clamp(0.0, 1.0)
