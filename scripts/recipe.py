@@ -233,6 +233,10 @@ def input_stats(data: Path, *, windows: int = 600, seed: int = 0) -> dict[str, t
     return {"rgb": (float(rgb.mean()), float(rgb.std())), "depth": (float(depth.mean()), float(depth.std()))}
 
 
+#: scripts/distill_probe.py's reports share the summaries' folder; they are no variants.
+DISTILL_PREFIX = "distill_probe__"
+
+
 def _cell(summary: dict, key: str, spec: str, scale: float = 1.0) -> str:
     return "—" if summary.get(key) is None else format(summary[key] * scale, spec)
 
@@ -241,6 +245,8 @@ def table(out: Path) -> str:
     rows = ["| model | views | variant | best epoch | val col AUROC | val Col | val F1@4 | still improving | train s |",
             "|---|---|---|---|---|---|---|---|---|"]
     for f in sorted(out.glob("*.json")):
+        if f.name.startswith(DISTILL_PREFIX):
+            continue
         s = json.loads(f.read_text())
         c = s.get("convergence") or {}
         rows.append(f"| {s['model']} | {' '.join([s['views'] or 'default', *s.get('model_keys', [])])} | {s['variant']} | {c.get('best_epoch')} | "
