@@ -4,22 +4,28 @@ A divided (or joint) space-time TimeSformer at ``size=cpu`` learns to regress ev
 single-view clips of synth_small's *training* subset (no val or test window is read), then is saved
 in TimeSformer's file layout with its provenance (dataset and split hashes, recipe, git revision,
 loss curve) under the file's ``copilot_bench`` key, a JSON copy of that record and a PNG of the
-loss beside it (``--attention joint``: TimeSformer's joint space-time block instead):
+loss beside it (``--attention joint``: TimeSformer's joint space-time block instead). ``--corpus``
+adds every window of a pretraining corpus generated with another seed (``copilot-bench generate
+data=synth_pretrain``: 120 scenes that are none of the benchmark's), so the depth features see more
+rooms than the 31 training scenes:
 
-    .venv/bin/python scripts/pretrain_backbone.py --data data/synth_small
+    .venv/bin/python scripts/pretrain_backbone.py --data data/synth_small [--corpus data/synth_pretrain]
 
 An existing file is never overwritten (``--out`` elsewhere, or delete it first).
 """
 from __future__ import annotations
 
 import argparse
+import bisect
 import io
+import itertools
 import json
 import math
 import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -35,7 +41,7 @@ from benchmark.atomic import atomic_write_bytes, atomic_write_json, refuse_overw
 from benchmark.constants import VIEWS  # noqa: E402
 from benchmark.data.format import Dataset, open_dataset  # noqa: E402
 from benchmark.data.loader import WindowDataset  # noqa: E402
-from benchmark.data.splits import Split, split_for_dataset  # noqa: E402
+from benchmark.data.splits import CORPUS_SUBSET, Split, split_for_dataset, whole_dataset_split  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
 from benchmark.results.provenance import provenance  # noqa: E402
 from benchmark.train.augment import ColorAugment  # noqa: E402
@@ -65,26 +71,52 @@ class PretextConfig:
 
 
 class ClipSampler:
-    """Random (window, view) pairs of one subset, one view of a window per clip, drawn with
-    replacement from a seeded generator, so a pretraining is reproducible."""
+    """Random (window, view) pairs of one or more pools (a dataset's subset each), one view of a
+    window per clip, drawn with replacement from a seeded generator, so a pretraining is
+    reproducible; with one pool the draws are those of the shipped files."""
 
-    def __init__(self, dataset: Dataset, split: Split, subset: str, *, seed: int) -> None:
-        self.rgb = [WindowDataset(dataset, split, subset, views=[v], modality="rgb") for v in VIEWS]
-        self.depth = [WindowDataset(dataset, split, subset, views=[v], modality="depth") for v in VIEWS]
-        if not len(self.rgb[0]):
-            raise BenchmarkError(f"subset {subset!r} of {dataset.path} has no windows to pretrain on")
+    def __init__(self, pools: Sequence[tuple[Dataset, Split, str]], *, seed: int) -> None:
+        self.rgb = [[WindowDataset(d, split, subset, views=[v], modality="rgb") for v in VIEWS] for d, split, subset in pools]
+        self.depth = [[WindowDataset(d, split, subset, views=[v], modality="depth") for v in VIEWS] for d, split, subset in pools]
+        sizes = [len(views[0]) for views in self.rgb]
+        for (d, _, subset), n in zip(pools, sizes):
+            if not n:
+                raise BenchmarkError(f"subset {subset!r} of {d.path} has no windows to pretrain on")
+        self.sizes = sizes
+        self._starts = list(itertools.accumulate(sizes, initial=0))
         self.generator = torch.Generator().manual_seed(seed)
 
     def __len__(self) -> int:
-        return len(self.rgb[0])
+        return self._starts[-1]
+
+    def clip(self, window: int, view: int) -> tuple[Tensor, Tensor]:
+        """RGB and depth of pooled window ``window`` (pools in order) seen from ``VIEWS[view]``."""
+        pool = bisect.bisect_right(self._starts, window) - 1
+        i = window - self._starts[pool]
+        return self.rgb[pool][view].frames(i), self.depth[pool][view].frames(i)
 
     def batch(self, size: int) -> tuple[Tensor, Tensor]:
         """``(rgb [B, 1, T, 3, H, W], depth [B, 1, T, 1, H, W])``."""
         windows = torch.randint(len(self), (size,), generator=self.generator).tolist()
         views = torch.randint(len(VIEWS), (size,), generator=self.generator).tolist()
-        rgb = torch.stack([self.rgb[v].frames(i) for i, v in zip(windows, views)])
-        depth = torch.stack([self.depth[v].frames(i) for i, v in zip(windows, views)])
-        return rgb, depth
+        rgb, depth = zip(*(self.clip(i, v) for i, v in zip(windows, views)))
+        return torch.stack(rgb), torch.stack(depth)
+
+
+def generator_seed(dataset: Dataset) -> int | None:
+    """The simulator seed a dataset was generated with (None for an imported one)."""
+    return (dataset.meta.get("generator") or {}).get("seed")
+
+
+def check_corpus(corpus: Dataset, dataset: Dataset) -> None:
+    """A corpus made with ``dataset``'s generator seed holds ``dataset``'s own scenes (each is fixed by
+    (seed, index)), its test scenes included: the pretext would see what the benchmark holds out."""
+    seed = generator_seed(corpus)
+    if corpus.name == dataset.name or seed == generator_seed(dataset):
+        raise BenchmarkError(
+            f"--corpus {corpus.path} ({corpus.name!r}, generator seed {seed}) would repeat the scenes of --data "
+            f"{dataset.name!r}, its held-out ones included; pass a corpus generated with another seed, e.g. "
+            f"`copilot-bench generate data=synth_pretrain`")
 
 
 def pretrain(sampler: ClipSampler, cfg: PretextConfig, *, progress: bool = True) -> tuple[PretextNetwork, list[float]]:
@@ -147,6 +179,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     defaults = PretextConfig()
     parser.add_argument("--data", type=Path, default=Path("data/synth_small"))
+    parser.add_argument("--corpus", type=Path, default=None,
+                        help="a pretraining corpus (another generator seed) whose every window joins the pool")
     parser.add_argument("--steps", type=int, default=defaults.steps)
     parser.add_argument("--batch", type=int, default=defaults.batch)
     parser.add_argument("--lr", type=float, default=defaults.lr)
@@ -172,7 +206,12 @@ def main() -> None:
         split = split_for_dataset(dataset)
         cfg = PretextConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed, attention=args.attention,
                            shuffle=args.shuffle)
-        sampler = ClipSampler(dataset, split, SUBSET, seed=cfg.seed)
+        pools = [(dataset, split, SUBSET)]
+        if args.corpus is not None:
+            corpus = open_dataset(args.corpus)
+            check_corpus(corpus, dataset)
+            pools.append((corpus, whole_dataset_split(corpus), CORPUS_SUBSET))
+        sampler = ClipSampler(pools, seed=cfg.seed)
     except BenchmarkError as exc:
         parser.exit(2, f"error: {exc}\n")
     started = time.perf_counter()
@@ -182,7 +221,10 @@ def main() -> None:
         "format": FORMAT, "pretext": "per-patch mean standardised depth from RGB, MSE, linear read-out dropped",
         "recipe": asdict(cfg), "size_options": asdict(model.cfg),
         "data": {"dataset": dataset.name, "dataset_sha256": dataset.dataset_sha256, "split_sha256": split.sha256,
-                 "subset": SUBSET, "windows": len(sampler), "views": list(VIEWS)},
+                 "subset": SUBSET, "windows": sampler.sizes[0], "views": list(VIEWS),
+                 **({"corpus": {"dataset": corpus.name, "dataset_sha256": corpus.dataset_sha256,
+                                "seed": generator_seed(corpus), "subset": CORPUS_SUBSET,
+                                "windows": sampler.sizes[1]}} if args.corpus is not None else {})},
         "loss_every": every, "loss_curve": curve(losses, every), "final_mse": curve(losses[-every:], every)[0],
         "wall_s": round(time.perf_counter() - started, 1), "provenance": provenance(),
     }

@@ -22,7 +22,8 @@ SHARED_GENERATOR: dict[str, Any] = {
     "turn_rate_deg": 30.0, "contact_samples": 12, "contact_sample_radius": 0.08, "visibility_tolerance": 0.08,
 }
 #: Tier -> (seed, num_scenes, sequences_per_scene) before the base.
-TIERS = {"synth_tiny": (7, 8, 2), "synth_small": (11, 40, 60), "synth_full": (13, 100, 60)}
+TIERS = {"synth_tiny": (7, 8, 2), "synth_small": (11, 40, 60), "synth_full": (13, 100, 60),
+         "synth_pretrain": (17, 120, 12)}
 #: Model -> views before the base (everything else was the same in every model YAML).
 MODELS = {"copilot_3d_st": "all", "copilot_4d_stv_div": "all", "copilot_4d_stv_full": "all", "prior": "all",
           "time2col": "root"}

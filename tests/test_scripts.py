@@ -53,7 +53,7 @@ def test_pretrain_backbone_stops_on_an_empty_subset_and_on_a_diverging_loss(tiny
     moved = {**split.subsets, "train": [], "val": [*split.subsets["val"], *split.subsets["train"]]}
     empty = dataclasses.replace(split, subsets=moved)      # still a partition, with no training sequence
     with pytest.raises(BenchmarkError, match=r"subset 'train' of .*synth_tiny has no windows to pretrain on"):
-        script.ClipSampler(dataset, empty, "train", seed=0)
+        script.ClipSampler([(dataset, empty, "train")], seed=0)
 
     class NaNClips:
         def batch(self, size):
@@ -61,6 +61,45 @@ def test_pretrain_backbone_stops_on_an_empty_subset_and_on_a_diverging_loss(tiny
 
     with pytest.raises(BenchmarkError, match=r"pretraining diverged at step 0: loss nan; try a lower --lr than 0.001"):
         script.pretrain(NaNClips(), script.PretextConfig(steps=2, batch=2), progress=False)
+
+
+def test_pretrain_backbone_pools_a_corpus_and_refuses_one_that_repeats_the_benchmarks_scenes(tiny_data_root, tmp_path):
+    import dataclasses
+
+    import pytest
+    import torch
+
+    from benchmark.constants import VIEWS
+    from benchmark.data.format import open_dataset
+    from benchmark.data.loader import WindowDataset
+    from benchmark.data.splits import read_split, whole_dataset_split, write_split
+    from benchmark.errors import BenchmarkError
+
+    script = _script("pretrain_backbone")
+    dataset = open_dataset(tiny_data_root / "synth_tiny")
+    split = read_split(write_split(dataset, folder=tmp_path))
+    whole = whole_dataset_split(dataset)
+    assert whole.subsets == {"all": sorted(dataset.sequences["sequence_id"])}
+    train = len(WindowDataset(dataset, split, "train"))
+    sampler = script.ClipSampler([(dataset, split, "train"), (dataset, whole, "all")], seed=0)
+    assert sampler.sizes == [train, len(dataset.windows)] and len(sampler) == train + len(dataset.windows)
+    for pooled, item in ((train - 1, None), (train, 0), (len(sampler) - 1, len(dataset.windows) - 1)):
+        rgb, depth = sampler.clip(pooled, 2)
+        source = WindowDataset(dataset, split, "train", views=[VIEWS[2]]) if item is None else \
+            WindowDataset(dataset, whole, "all", views=[VIEWS[2]])
+        assert torch.equal(rgb, source.frames(train - 1 if item is None else item))
+        assert depth.shape[-3] == 1
+    rgb, depth = sampler.batch(3)
+    assert rgb.shape[:3] == (3, 1, 5) and depth.shape[2:4] == (5, 1)
+
+    with pytest.raises(BenchmarkError, match=r"--corpus .*synth_tiny \('synth_tiny', generator seed 7\) would repeat "
+                                             r"the scenes of --data 'synth_tiny', its held-out ones included"):
+        script.check_corpus(dataset, dataset)
+    renamed = dataclasses.replace(dataset, meta={**dataset.meta, "name": "corpus"})
+    with pytest.raises(BenchmarkError, match=r"\('corpus', generator seed 7\) would repeat"):
+        script.check_corpus(renamed, dataset)      # another name, the same scenes
+    other = dataclasses.replace(dataset, meta={**renamed.meta, "generator": {**dataset.meta["generator"], "seed": 8}})
+    script.check_corpus(other, dataset)
 
 
 def test_recipe_refuses_a_model_key_without_a_value_and_names_its_runs_by_them():
@@ -291,3 +330,11 @@ def test_recipe_variants_spell_out_every_lever_the_protocol_sets():
         color = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_color0.4", "copilot_3d_st", "root"))
         shuffle = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_shuffle0.5", "time2col", "root"))
     assert dict(color.protocol.augment) == {"color": 0.4} and dict(shuffle.protocol.augment) == {"shuffle": 0.5}
+
+
+def test_recipe_table_lists_every_committed_variant_and_skips_the_distill_probes_reports():
+    folder = ROOT / "leaderboards/synth_small/cpu/recipe"
+    lines = _script("recipe").table(folder).splitlines()
+    variants = [f for f in folder.glob("*.json") if not f.name.startswith("distill_probe__")]
+    assert len(lines) == 2 + len(variants) and any(f.name.startswith("distill_probe__") for f in folder.glob("*.json"))
+    assert any("| copilot_3d_st | root | cpu12_lrs0.3_joint3k |" in line for line in lines)

@@ -137,6 +137,21 @@ def find_split(name: str, folder: Path) -> Split:
     return read_split(own)
 
 
+#: The one subset of ``whole_dataset_split``.
+CORPUS_SUBSET = "all"
+
+
+def whole_dataset_split(dataset: Dataset) -> Split:
+    """Every sequence of ``dataset`` in one subset, ``all``: how a pretraining corpus is read. It has
+    no split file because nothing in it is ever trained on by a benchmark run or evaluated."""
+    ids = sorted(map(str, dataset.sequences["sequence_id"]))
+    body = json.dumps({"dataset": dataset.name, "labels_sha256": dataset.labels_sha256,
+                       "subsets": {CORPUS_SUBSET: ids}}, sort_keys=True).encode()
+    return Split(tier=dataset.name, version=SPLIT_VERSION, dataset_name=dataset.name,
+                 labels_sha256=dataset.labels_sha256, subsets={CORPUS_SUBSET: ids},
+                 sha256=hashlib.sha256(body).hexdigest(), path=Path(dataset.path))
+
+
 def check_split_matches(split: Split, dataset: Dataset) -> None:
     """Fail unless ``split`` was made from exactly this dataset's labels and still partitions its
     sequences as a split must (an edited file can keep the labels hash it records)."""
@@ -164,7 +179,7 @@ def check_partition(split: Split, dataset: Dataset) -> None:
     unlisted = sorted(set(dataset.windows["sequence_id"]) - set(listed))
     if unlisted:
         raise problem(f"{len(unlisted)} sequence(s) with windows in no subset, e.g. {unlisted[0]!r}")
-    unseen = {scene_of[s] for s in split.subsets["test_unseen_scenes"]}
+    unseen = {scene_of[s] for s in split.subsets.get("test_unseen_scenes", [])}   # a corpus has none
     leaked = sorted((scene_of[s], name, s) for s, name in listed.items()
                     if name != "test_unseen_scenes" and scene_of[s] in unseen)
     if leaked:

@@ -1,0 +1,13 @@
+# copilot-synth pretraining corpus (docs/simulator.md, docs/protocol.md "The backbone"): the shared
+# settings of data/base/synth.yaml with its own seed, so its 120 scenes are none of the benchmark tiers'
+# (each scene is fixed by (seed, index)). Only scripts/pretrain_backbone.py --corpus reads it, for the
+# self-supervised depth pretext; it has no split file and is never trained or evaluated on.
+defaults:
+  - base/synth@_here_
+  - _self_
+name: synth_pretrain
+generator:
+  name: synth_pretrain
+  seed: 17
+  num_scenes: 120
+  sequences_per_scene: 12
