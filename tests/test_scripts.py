@@ -338,3 +338,58 @@ def test_recipe_table_lists_every_committed_variant_and_skips_the_distill_probes
     variants = [f for f in folder.glob("*.json") if not f.name.startswith("distill_probe__")]
     assert len(lines) == 2 + len(variants) and any(f.name.startswith("distill_probe__") for f in folder.glob("*.json"))
     assert any("| copilot_3d_st | root | cpu12_lrs0.3_joint3k |" in line for line in lines)
+
+
+def test_avoid_side_counts_the_turns_a_map_would_choose_against_the_targets(tiny_data_root, tmp_path):
+    import dataclasses
+
+    import pytest
+    import torch
+
+    from benchmark.contract import AdapterOutput
+    from benchmark.data.format import open_dataset
+    from benchmark.data.loader import WindowDataset
+    from benchmark.data.splits import read_split, write_split
+    from benchmark.errors import BenchmarkError
+
+    class OneSide(torch.nn.Module):
+        """All map mass in one half of every frame, a fixed collision logit."""
+        views, modality, predicts_map = ("pelvis",), "rgb", True
+
+        def __init__(self, left: bool, col_logit: float) -> None:
+            super().__init__()
+            self.left, self.col_logit = left, col_logit
+
+        def forward(self, frames):
+            b, v, t, _, h, w = frames.shape
+            maps = torch.full((b, v, t, h, w), -20.0)
+            (maps[..., : w // 2] if self.left else maps[..., w // 2:]).fill_(5.0)
+            return AdapterOutput(col_logit=torch.full((b,), self.col_logit), joint_logits=torch.zeros(b, 10),
+                                 map_logits=maps)
+
+    side = _script("avoid_side")
+    dataset = open_dataset(tiny_data_root / "synth_tiny")
+    split = read_split(write_split(dataset, folder=tmp_path))
+    windows = WindowDataset(dataset, split, "train", views=["pelvis"])
+    left = side.side_agreement(OneSide(True, 3.0), windows, progress=False)
+    assert 0 < left.windows <= int(windows.targets()["col"].sum())
+    assert left.agree == left.target_left and left.fired == left.windows and left.fired_agree == left.agree
+    right = side.side_agreement(OneSide(False, -3.0), windows, progress=False)   # p = 0.047: never fires
+    assert right.windows == left.windows and right.agree == right.blind == left.windows - left.target_left
+    assert right.fired == right.fired_agree == 0
+    w = dataset.windows
+    free = set(w["sequence_id"]) - set(w.loc[w["col"] > 0, "sequence_id"])
+    seen = [s for name in ("train", "val", "test_unseen_motions") for s in split.subsets[name]]
+    negatives = dataclasses.replace(split, subsets={**split.subsets, "val": [s for s in seen if s in free],
+                                                    "test_unseen_motions": [], "train": [s for s in seen if s not in free]})
+    assert negatives.subsets["val"]
+    with pytest.raises(BenchmarkError, match="subset 'val' has no positive window with a target in the root view's"):
+        side.side_agreement(OneSide(True, 3.0), WindowDataset(dataset, negatives, "val", views=["pelvis"]), progress=False)
+
+
+def test_avoid_side_refuses_bad_arguments(tmp_path):
+    assert "unknown subset 'vall'; valid: train, val, test_unseen_motions" in _refused(
+        "avoid_side.py", "--checkpoint", "x", "--subset", "vall")
+    assert "--threshold must be in (0, 1], got 0.0" in _refused("avoid_side.py", "--checkpoint", "x", "--threshold", "0")
+    assert f"error: no checkpoint at {tmp_path}: expected a run folder containing model.pt" in _refused(
+        "avoid_side.py", "--checkpoint", str(tmp_path))
