@@ -30,12 +30,16 @@ OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/
 BACKBONE_3K, BACKBONE_12K, BACKBONE_JOINT_3K = "f427e3f7", "a1e97d6c", "ddff80fa"
 #: The joint backbone pretrained with the RGB channels permuted in half of its clips (not shipped).
 BACKBONE_JOINT_3K_SHUFFLE = "6f611d0b"
+#: The joint backbone pretrained on the training subset and the 120 scenes of synth_pretrain.
+BACKBONE_JOINT_3K_CORPUS = "ef8de67c"
 #: A backbone that is not the adapter's shipped file starts a training through ``model.init`` (the
 #: ``init`` lever), with its sha256 prefix as ``backbone``; each such file -> the
 #: ``scripts/pretrain_backbone.py`` arguments that make it (with ``--out`` the file).
 JOINT_3K = "baselines/weights/timesformer_jointst_simdepth_cpu.pyth"
 JOINT_3K_SHUFFLE = "baselines/weights/timesformer_jointst_simdepth_shuffle0.5_cpu.pyth"
-INIT_FILES = {JOINT_3K: "--steps 3000 --attention joint", JOINT_3K_SHUFFLE: "--steps 3000 --attention joint --shuffle 0.5"}
+JOINT_3K_CORPUS = "baselines/weights/timesformer_jointst_simdepth_corpus_cpu.pyth"
+INIT_FILES = {JOINT_3K: "--steps 3000 --attention joint", JOINT_3K_SHUFFLE: "--steps 3000 --attention joint --shuffle 0.5",
+              JOINT_3K_CORPUS: "--steps 3000 --attention joint --corpus data/synth_pretrain"}
 #: The backbones this checkout still holds, by sha256 prefix: a variant measured when its adapter
 #: shipped one of them starts from it through ``model.init`` once the adapter ships another (3D ST
 #: and 4D full shipped the divided file until the joint one replaced it), so it re-makes the same training.
@@ -118,6 +122,9 @@ VARIANTS.update({
     "cpu12_lrs0.3_joint3k_shuffle0.5": {**_J, "shuffle": 0.5},
     # ... and in the backbone's pretraining instead (scripts/pretrain_backbone.py --shuffle 0.5).
     "cpu12_lrs0.3_joint3kshuffle": {**_J, "init": JOINT_3K_SHUFFLE, "backbone": BACKBONE_JOINT_3K_SHUFFLE},
+    # ... and pretrained on 151 scenes instead of 31: the training subset plus the pretraining corpus
+    # synth_pretrain (scripts/pretrain_backbone.py --corpus), whose scenes are none of the benchmark's.
+    "cpu12_lrs0.3_joint3kcorpus": {**_J, "init": JOINT_3K_CORPUS, "backbone": BACKBONE_JOINT_3K_CORPUS},
 })
 
 
