@@ -321,13 +321,14 @@ def validate_command(cfg: DictConfig) -> str:
         return check_predictions_file(cfg)
     import json
 
-    from benchmark.data.paths import load_tier_config
+    from benchmark.data.paths import check_not_corpus, load_tier_config
     from benchmark.data.splits import load_split
     from benchmark.eval.context import build_adapter_for
     from benchmark.profiling import parameter_count
     from benchmark.train.module import check_optim_names
     from benchmark.train.runner import run_paths
 
+    check_not_corpus(cfg.data)
     if cfg.data.get("kind") == "synth":
         load_tier_config(cfg.data.name)
         split = load_split(cfg.data.name)

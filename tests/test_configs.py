@@ -40,7 +40,8 @@ def _ordered(tree: dict[str, Any]) -> str:
 def test_tier_composes_to_its_values_before_the_base(tier: str) -> None:
     seed, scenes, per_scene = TIERS[tier]
     expected = {"name": tier, "kind": "synth", "generator": {
-        "name": tier, "seed": seed, "num_scenes": scenes, "sequences_per_scene": per_scene, **SHARED_GENERATOR}}
+        "name": tier, "seed": seed, "num_scenes": scenes, "sequences_per_scene": per_scene, **SHARED_GENERATOR},
+        **({"corpus": True} if tier == "synth_pretrain" else {})}     # a pretraining corpus, no split
     assert _ordered(compose_option("data", tier)) == _ordered(expected)
 
 

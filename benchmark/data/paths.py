@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,19 @@ def imported_names(root: Path) -> list[str]:
         return []
     tiers = set(tier_names())
     return sorted(p.name for p in root.iterdir() if p.name not in tiers and (p / "dataset.json").is_file())
+
+
+def benchmark_tiers() -> list[str]:
+    """The tiers a split is made for: every shipped one but the pretraining corpora (``corpus: true``)."""
+    return [n for n in tier_names() if not compose_option("data", n).get("corpus")]
+
+
+def check_not_corpus(data: Mapping[str, Any]) -> None:
+    """A pretraining corpus has no split, so nothing trains or is evaluated on it: refuse it before
+    a command generates it."""
+    if data.get("corpus"):
+        raise BenchmarkError(f"data={data.get('name')} is a pretraining corpus (scripts/pretrain_backbone.py "
+                             f"--corpus) with no split to train or evaluate on; valid: {', '.join(benchmark_tiers())}")
 
 
 def load_tier_config(name: str) -> dict[str, Any]:

@@ -44,9 +44,10 @@ class DataContext:
 def prepare_data(cfg: DictConfig) -> DataContext:
     from benchmark.data.format import open_dataset
     from benchmark.data.generate import ensure_dataset
-    from benchmark.data.paths import resolve_data_root
+    from benchmark.data.paths import check_not_corpus, resolve_data_root
     from benchmark.data.splits import check_split_matches, split_for_dataset
 
+    check_not_corpus(cfg.data)      # before generating anything
     root = resolve_data_root(cfg.paths.data)
     generator = cfg.data.get("generator")
     if generator is not None and generator.get("image_size") is not None:   # before generating anything

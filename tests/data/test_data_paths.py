@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmark.data.paths import DATA_ENV, load_tier_config, resolve_data_root
+from benchmark.data.paths import DATA_ENV, benchmark_tiers, check_not_corpus, load_tier_config, resolve_data_root
 from benchmark.errors import BenchmarkError
 
 
@@ -19,6 +19,25 @@ def test_data_root_precedence(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_unknown_tier() -> None:
     with pytest.raises(BenchmarkError, match="unknown dataset 'synth_nope'"):
         load_tier_config("synth_nope")
+
+
+def test_a_pretraining_corpus_is_refused_before_anything_is_generated(tmp_path: Path) -> None:
+    from hydra import compose, initialize_config_module
+
+    from benchmark.eval.context import prepare_data
+    from benchmark.validation import validate_command
+
+    assert benchmark_tiers() == ["synth_full", "synth_small", "synth_tiny"]
+    check_not_corpus({"name": "synth_small", "kind": "synth"})
+    message = (r"data=synth_pretrain is a pretraining corpus \(scripts/pretrain_backbone.py --corpus\) with no split "
+               r"to train or evaluate on; valid: synth_full, synth_small, synth_tiny")
+    with initialize_config_module("benchmark.conf", version_base="1.3"):
+        cfg = compose("config", overrides=["data=synth_pretrain", f"paths.data={tmp_path}"])
+    with pytest.raises(BenchmarkError, match=message):
+        prepare_data(cfg)
+    assert not any(tmp_path.iterdir())       # nothing generated
+    with pytest.raises(BenchmarkError, match=message):
+        validate_command(cfg)
 
 
 def _conf_tree(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, files: dict[str, str]) -> None:

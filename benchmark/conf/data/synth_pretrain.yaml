@@ -6,6 +6,8 @@ defaults:
   - base/synth@_here_
   - _self_
 name: synth_pretrain
+# A pretraining corpus: commands that need a split (run, avoid, score, ...) refuse it up front.
+corpus: true
 generator:
   name: synth_pretrain
   seed: 17
