@@ -27,7 +27,7 @@ import numpy as np
 from benchmark.constants import SUBSETS
 from benchmark.atomic import atomic_write_bytes
 from benchmark.data.format import Dataset, open_dataset
-from benchmark.data.paths import resolve_data_root, tier_names
+from benchmark.data.paths import check_not_corpus, load_tier_config, resolve_data_root, tier_names
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.sim.config import SIM_VERSION
 
@@ -236,6 +236,8 @@ def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | No
     (where ``split_for_dataset`` looks).
     """
     tier = dataset.name in tier_names()
+    if tier:
+        check_not_corpus(load_tier_config(dataset.name))
     if folder is None:
         folder = _splits_dir() if tier else Path(dataset.path)
     path = folder / (tier_split_file_name if tier else split_file_name)(dataset.name)

@@ -40,6 +40,19 @@ def test_a_pretraining_corpus_is_refused_before_anything_is_generated(tmp_path: 
         validate_command(cfg)
 
 
+def test_no_split_is_made_for_a_pretraining_corpus(tiny_data_root: Path, tmp_path: Path) -> None:
+    import dataclasses
+
+    from benchmark.data.format import open_dataset
+    from benchmark.data.splits import write_split
+
+    tiny = open_dataset(tiny_data_root / "synth_tiny")
+    corpus = dataclasses.replace(tiny, meta={**tiny.meta, "name": "synth_pretrain"})
+    with pytest.raises(BenchmarkError, match=r"data=synth_pretrain is a pretraining corpus .*; valid: synth_full, "):
+        write_split(corpus, folder=tmp_path)
+    assert not any(tmp_path.iterdir())
+
+
 def _conf_tree(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, files: dict[str, str]) -> None:
     """A config tree of ``files`` (path -> text) in place of the shipped one."""
     for name, text in files.items():
