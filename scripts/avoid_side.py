@@ -34,6 +34,7 @@ from benchmark.data.loader import WindowDataset  # noqa: E402
 from benchmark.data.splits import split_for_dataset  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
 from benchmark.eval.checkpoint import load_model, resolve_checkpoint  # noqa: E402
+from benchmark.eval.context import adapter_name  # noqa: E402
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,11 +45,12 @@ class SideAgreement:
     agree: int                   # the predicted map's heavier half is the target's
     target_left: int             # the target's heavier half is the left one (turn right)
     fired: int                   # of the windows, those where sigmoid(col_logit) >= threshold
-    fired_agree: int             # ... and the side agrees: what the controller would turn right on
+    fired_agree: int             # ... and the side agrees: the turns the controller would get right
 
     @property
     def blind(self) -> int:
-        """Windows a side-blind rule gets right: the tie turns left, right for a target on the right."""
+        """Windows a side-blind rule gets right: it always turns left (the controller's tie), right
+        exactly when the target lies in the right half."""
         return self.windows - self.target_left
 
 
@@ -56,25 +58,28 @@ def side_agreement(adapter: torch.nn.Module, windows: WindowDataset, *, threshol
                    progress: bool = True) -> SideAgreement:
     """Score ``windows`` (its views must be ``adapter``'s) with the map Algorithm 1 reads."""
     root = list(windows.views).index(ROOT_VIEW)
-    col = windows.targets()["col"]
-    rows = [i for i in np.flatnonzero(col > 0) if bool(windows.heatmaps(i)[1][root, -1])]
-    if not rows:
-        raise BenchmarkError(f"subset {windows.subset!r} has no positive window with a target in the root view's "
-                             f"newest frame")
-    counts = dict(agree=0, target_left=0, fired=0, fired_agree=0)
-    loader = DataLoader(Subset(windows, rows), batch_size=batch)
+    positives = np.flatnonzero(windows.targets()["col"] > 0).tolist()
+    counts = dict(windows=0, agree=0, target_left=0, fired=0, fired_agree=0)
     with torch.inference_mode():
-        for item in tqdm(loader, desc="side", unit="batch", disable=not progress):
+        for item in tqdm(DataLoader(Subset(windows, positives), batch_size=batch), desc="side", unit="batch",
+                         disable=not progress):
             out = call_adapter(adapter, item["frames"])
             probs = map_probs(out.map_logits[:, root, -1]).numpy()
-            fire = torch.sigmoid(out.col_logit).numpy() >= threshold
-            for p, t, f in zip(probs, item["map"][:, root, -1].numpy(), fire):
-                target, predicted = heatmap_turn_sign(t), heatmap_turn_sign(p)
-                counts["agree"] += predicted == target
+            fire = (torch.sigmoid(out.col_logit) >= threshold).tolist()
+            targets, visible = item["map"][:, root, -1].numpy(), item["map_valid"][:, root, -1].tolist()
+            for p, t, f, v in zip(probs, targets, fire, visible):
+                if not v:          # no target in the newest frame: nothing to turn away from
+                    continue
+                target, right = heatmap_turn_sign(t), heatmap_turn_sign(p) == heatmap_turn_sign(t)
+                counts["windows"] += 1
+                counts["agree"] += right
                 counts["target_left"] += target < 0
-                counts["fired"] += bool(f)
-                counts["fired_agree"] += bool(f) and predicted == target
-    return SideAgreement(windows=len(rows), **{k: int(v) for k, v in counts.items()})
+                counts["fired"] += f
+                counts["fired_agree"] += f and right
+    if not counts["windows"]:
+        raise BenchmarkError(f"subset {windows.subset!r} has no positive window with a target in the root view's "
+                             f"newest frame")
+    return SideAgreement(**{k: int(v) for k, v in counts.items()})
 
 
 def main() -> None:
@@ -91,7 +96,7 @@ def main() -> None:
     try:
         file = resolve_checkpoint(args.checkpoint)
         adapter, ckpt = load_model(file)
-        check_model_for_avoid(adapter, str(ckpt["model"].get("name")))
+        check_model_for_avoid(adapter, adapter_name(ckpt["model"]))
         dataset = open_dataset(args.data)
         split = split_for_dataset(dataset)
         check_checkpoint_data(ckpt, dataset=dataset, split=split, path=file)
