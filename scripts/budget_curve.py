@@ -80,11 +80,14 @@ def recipe_of(protocol: dict, *, pretrained: bool) -> str:
     """A point's recipe: the loss weights it trained with (the protocol changed them over time), e.g. ``col 5, joint 1,
     map 1``, the fine-tune's lr scale where it started from a file and the scale is not 1, and the
     recolouring where the protocol sets one (``augment``), so such points never join another's line."""
-    weights = protocol.get("loss_weights") or {}
+    parts = [", ".join(f"{k} {v:g}" for k, v in (protocol.get("loss_weights") or {}).items())]
     scale = float((protocol.get("optimizer") or {}).get("init_lr_scale", 1.0))
+    if pretrained and scale != 1:
+        parts.append(f"backbone lr x {scale:g}")
     augment = {k: float(v) for k, v in (protocol.get("augment") or {}).items() if float(v)}
-    return (", ".join(f"{k} {v:g}" for k, v in weights.items()) + (f"; backbone lr x {scale:g}" if pretrained and scale != 1 else "")
-            + ("; augment " + ", ".join(f"{k} {v:g}" for k, v in augment.items()) if augment else ""))
+    if augment:
+        parts.append("augment " + ", ".join(f"{k} {v:g}" for k, v in augment.items()))
+    return "; ".join(parts)
 
 
 def line_label(model_label: str, start: str, recipe: str | None) -> str:
