@@ -110,9 +110,10 @@ def generator_seed(dataset: Dataset) -> int | None:
 
 def check_corpus(corpus: Dataset, dataset: Dataset) -> None:
     """A corpus made with ``dataset``'s generator seed holds ``dataset``'s own scenes (each is fixed by
-    (seed, index)), its test scenes included: the pretext would see what the benchmark holds out."""
+    (seed, index)), its test scenes included: the pretext would see what the benchmark holds out.
+    Two imported datasets (no seed) are told apart by name only."""
     seed = generator_seed(corpus)
-    if corpus.name == dataset.name or seed == generator_seed(dataset):
+    if corpus.name == dataset.name or (seed is not None and seed == generator_seed(dataset)):
         raise BenchmarkError(
             f"--corpus {corpus.path} ({corpus.name!r}, generator seed {seed}) would repeat the scenes of --data "
             f"{dataset.name!r}, its held-out ones included; pass a corpus generated with another seed, e.g. "

@@ -100,6 +100,9 @@ def test_pretrain_backbone_pools_a_corpus_and_refuses_one_that_repeats_the_bench
         script.check_corpus(renamed, dataset)      # another name, the same scenes
     other = dataclasses.replace(dataset, meta={**renamed.meta, "generator": {**dataset.meta["generator"], "seed": 8}})
     script.check_corpus(other, dataset)
+    imported = {k: v for k, v in dataset.meta.items() if k != "generator"}
+    script.check_corpus(dataclasses.replace(dataset, meta={**imported, "name": "corpus"}),
+                        dataclasses.replace(dataset, meta=imported))   # no seeds: different names suffice
 
 
 def test_recipe_refuses_a_model_key_without_a_value_and_names_its_runs_by_them():
