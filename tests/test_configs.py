@@ -23,7 +23,10 @@ SHARED_GENERATOR: dict[str, Any] = {
 }
 #: Tier -> (seed, num_scenes, sequences_per_scene) before the base.
 TIERS = {"synth_tiny": (7, 8, 2), "synth_small": (11, 40, 60), "synth_full": (13, 100, 60),
-         "synth_pretrain": (17, 120, 12)}
+         "synth_pretrain": (17, 120, 12), "synth_scenes": (19, 160, 16), "synth_probe": (23, 40, 12)}
+#: Tier -> its keys beyond the base's: no split (a pretraining corpus, the probe tier), a split version.
+TIER_EXTRAS: dict[str, dict[str, Any]] = {"synth_pretrain": {"corpus": True}, "synth_probe": {"corpus": True},
+                                          "synth_scenes": {"split_version": 2}}
 #: Model -> views before the base (everything else was the same in every model YAML).
 MODELS = {"copilot_3d_st": "all", "copilot_4d_stv_div": "all", "copilot_4d_stv_full": "all", "prior": "all",
           "time2col": "root"}
@@ -41,7 +44,7 @@ def test_tier_composes_to_its_values_before_the_base(tier: str) -> None:
     seed, scenes, per_scene = TIERS[tier]
     expected = {"name": tier, "kind": "synth", "generator": {
         "name": tier, "seed": seed, "num_scenes": scenes, "sequences_per_scene": per_scene, **SHARED_GENERATOR},
-        **({"corpus": True} if tier == "synth_pretrain" else {})}     # a pretraining corpus, no split
+        **TIER_EXTRAS.get(tier, {})}
     assert _ordered(compose_option("data", tier)) == _ordered(expected)
 
 

@@ -38,11 +38,13 @@ def benchmark_tiers() -> list[str]:
 
 
 def check_not_corpus(data: Mapping[str, Any]) -> None:
-    """A pretraining corpus has no split, so nothing trains or is evaluated on it: refuse it before
-    a command generates it."""
+    """A tier without a split (``corpus: true``: a pretraining corpus, the probe tier) has no subsets to
+    train on or score by split: refuse it before a command generates it. ``evaluate ... subset=all``
+    reads such a tier whole."""
     if data.get("corpus"):
-        raise BenchmarkError(f"data={data.get('name')} is a pretraining corpus (scripts/pretrain_backbone.py "
-                             f"--corpus) with no split to train or evaluate on; valid: {', '.join(benchmark_tiers())}")
+        raise BenchmarkError(f"data={data.get('name')} has no split (corpus: true: a pretraining corpus or the probe "
+                             f"tier) to train or score by split on; `evaluate MODEL data={data.get('name')} subset=all` "
+                             f"scores a model on all of it; valid: {', '.join(benchmark_tiers())}")
 
 
 def load_tier_config(name: str) -> dict[str, Any]:

@@ -27,10 +27,11 @@ def test_a_pretraining_corpus_is_refused_before_anything_is_generated(tmp_path: 
     from benchmark.eval.context import prepare_data
     from benchmark.validation import validate_command
 
-    assert benchmark_tiers() == ["synth_full", "synth_small", "synth_tiny"]
+    assert benchmark_tiers() == ["synth_full", "synth_scenes", "synth_small", "synth_tiny"]
     check_not_corpus({"name": "synth_small", "kind": "synth"})
-    message = (r"data=synth_pretrain is a pretraining corpus \(scripts/pretrain_backbone.py --corpus\) with no split "
-               r"to train or evaluate on; valid: synth_full, synth_small, synth_tiny")
+    message = (r"data=synth_pretrain has no split \(corpus: true: a pretraining corpus or the probe tier\) to train or "
+               r"score by split on; `evaluate MODEL data=synth_pretrain subset=all` scores a model on all of it; "
+               r"valid: synth_full, synth_scenes, synth_small, synth_tiny$")
     with initialize_config_module("benchmark.conf", version_base="1.3"):
         cfg = compose("config", overrides=["data=synth_pretrain", f"paths.data={tmp_path}"])
     with pytest.raises(BenchmarkError, match=message):
@@ -48,7 +49,7 @@ def test_no_split_is_made_for_a_pretraining_corpus(tiny_data_root: Path, tmp_pat
 
     tiny = open_dataset(tiny_data_root / "synth_tiny")
     corpus = dataclasses.replace(tiny, meta={**tiny.meta, "name": "synth_pretrain"})
-    with pytest.raises(BenchmarkError, match=r"data=synth_pretrain is a pretraining corpus .*; valid: synth_full, "):
+    with pytest.raises(BenchmarkError, match=r"data=synth_pretrain has no split .*; valid: synth_full, "):
         write_split(corpus, folder=tmp_path)
     assert not any(tmp_path.iterdir())
 

@@ -161,3 +161,48 @@ def test_dropped_and_foreign_sequences_are_refused(fake_dataset: Dataset, fake_s
     split = _edited(fake_split, tmp_path, lambda subsets: subsets["val"].append("scene_0099_seq_000"))
     with pytest.raises(BenchmarkError, match=r"1 sequence\(s\) not in dataset 'fake_tiny', e.g. 'scene_0099_seq_000'"):
         check_split_matches(split, fake_dataset)
+
+
+def test_v2_val_is_whole_scenes_in_no_other_subset(fake_dataset: Dataset, tmp_path: Path) -> None:
+    split = read_split(write_split(fake_dataset, folder=tmp_path, version=2))
+    assert split.path.name == "fake_tiny.v2.json" and split.version == 2
+    scene_of = dict(zip(fake_dataset.sequences["sequence_id"], fake_dataset.sequences["scene_id"]))
+    scenes = {name: {scene_of[s] for s in ids} for name, ids in split.subsets.items()}
+    assert scenes["val"] == set(split.val_scenes) and len(split.val_scenes) == 1     # 10 % of 5 scenes, at least 1
+    assert not scenes["val"] & (scenes["train"] | scenes["test_unseen_motions"] | scenes["test_unseen_scenes"])
+    assert scenes["test_unseen_motions"] <= scenes["train"]       # unseen motions: new walks in training scenes
+    check_split_matches(split, fake_dataset)
+    assert split_for_dataset(dataclasses.replace(fake_dataset, path=tmp_path)).path == split.path   # v2 before v1
+
+
+def test_v1_is_made_as_before_when_v2_exists(fake_dataset: Dataset, fake_split: Split, tmp_path: Path) -> None:
+    """The old version stays readable and byte for byte what it was: v2 is a new file, not a new v1."""
+    assert write_split(fake_dataset, folder=tmp_path, version=1).read_bytes() == fake_split.path.read_bytes()
+    assert make_split(fake_dataset, 0, 2)["subsets"]["test_unseen_scenes"] == json.loads(
+        fake_split.path.read_text())["subsets"]["test_unseen_scenes"]
+
+
+def test_v2_val_sequence_moved_into_train_is_refused(fake_dataset: Dataset, tmp_path: Path) -> None:
+    path = write_split(fake_dataset, folder=tmp_path, version=2)
+    d = json.loads(path.read_text())
+    d["subsets"]["train"].append(d["subsets"]["val"].pop(0))
+    path.write_text(json.dumps(d))
+    with pytest.raises(BenchmarkError, match=r"fake_tiny.v2.json: scene scene_\d+ is a val scene but its sequence "
+                                             r".* is in train \(v2 val is whole scenes\)"):
+        check_split_matches(read_split(path), fake_dataset)
+
+
+def test_unknown_split_version_names_the_valid_ones(fake_dataset: Dataset, fake_split: Split, tmp_path: Path) -> None:
+    with pytest.raises(BenchmarkError, match="split version 3 is not one of 1, 2"):
+        make_split(fake_dataset, 0, 3)
+    d = json.loads(fake_split.path.read_text())
+    d["version"] = 7
+    (tmp_path / "x.v1.json").write_text(json.dumps(d))
+    with pytest.raises(BenchmarkError, match=r"malformed split file .*x.v1.json: split version 7 is not one of 1, 2"):
+        read_split(tmp_path / "x.v1.json")
+
+
+def test_a_tier_names_the_version_its_split_is_made_at() -> None:
+    assert splits.tier_split_version("synth_small") == 1
+    assert splits.tier_split_version("synth_scenes") == 2
+    assert splits.tier_split_version("an_imported_dataset") == 1
