@@ -20,7 +20,7 @@ from benchmark.validation import GROUPS, check_overrides, check_settings
 OPTIONAL_LAUNCHERS = {"slurm": ("hydra_plugins.hydra_submitit_launcher", "slurm")}
 #: Commands whose first positional argument becomes an override.
 POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "predictions",
-              "curves": "checkpoint"}
+              "curves": "checkpoint", "evaluate": "checkpoint"}
 USAGE = """usage: copilot-bench <command> [key=value ...]
 
 commands:
@@ -32,6 +32,7 @@ commands:
   import-official  read the authors' layout:       import-official DIR name=NAME
   ls               list adapters | datasets | splits | protocols | experiments
   validate         check a config, or a predictions file (predictions=FILE), without running
+  evaluate         score a trained model on any dataset: evaluate MODEL data=NAME [subset=test_unseen_scenes|all|...]
   score            re-score saved predictions:     score PREDICTIONS split=... [data=...]
   compare          paired bootstrap of two runs:   compare PREDICTIONS_A other=PREDICTIONS_B split=...
   tables           rebuild leaderboards from result files
@@ -259,6 +260,7 @@ COMMANDS: dict[str, Callable] = {
     "predict": _lazy("benchmark.video.predict", "predict_command"),
     "figures": _lazy("benchmark.eval.figures", "figures_command"),
     "curves": _lazy("benchmark.train.curves", "curves_command"),
+    "evaluate": _lazy("benchmark.eval.transfer", "evaluate_command"),
 }
 
 

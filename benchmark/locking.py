@@ -58,7 +58,7 @@ def folder_lock(folder: Path, *, what: str, shared: bool = False, lock_file: Pat
     lock_file = folder / LOCK_FILE if lock_file is None else lock_file
     try:
         lock_file.parent.mkdir(parents=True, exist_ok=True)
-        path = lock_file.resolve()
+        path = lock_file.parent.resolve() / lock_file.name   # the lock file itself is never followed
         if path in _HELD:
             _HELD[path] += 1
             try:
@@ -66,8 +66,12 @@ def folder_lock(folder: Path, *, what: str, shared: bool = False, lock_file: Pat
             finally:
                 _HELD[path] -= 1
             return
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o666)
     except OSError as exc:
+        link = lock_file.parent / lock_file.name
+        if link.is_symlink():   # O_NOFOLLOW: writing through it would truncate whatever it points at
+            raise BenchmarkError(f"cannot lock {what} {folder}: lock file {link} is a symbolic link (to "
+                                 f"{os.readlink(link)}); remove it") from None
         raise BenchmarkError(f"cannot lock {what} {folder}: {exc.strerror}: {exc.filename or lock_file}") from None
     try:
         try:

@@ -125,3 +125,23 @@ def test_one_process_per_shard(tmp_path: Path) -> None:
         generate_dataset(FakeConfig(), folder, shard=(1, 2), progress=False, simulate=fake_simulate)
         with pytest.raises(BenchmarkError, match="dataset folder .*fake is in use"):
             generate_dataset(FakeConfig(), folder, progress=False, simulate=fake_simulate)
+
+
+def test_a_symlinked_lock_file_is_refused_and_its_target_untouched(tmp_path: Path) -> None:
+    """Issue 26.5: a ``.lock`` planted as a symlink made the lock truncate and write the file it named."""
+    victim = tmp_path / "precious.txt"
+    victim.write_text("keep me")
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / ".lock").symlink_to(victim)
+    with pytest.raises(BenchmarkError, match=rf"lock file {folder}/.lock is a symbolic link \(to {victim}\); remove it"):
+        with folder_lock(folder, what="run folder"):
+            pass
+    assert victim.read_text() == "keep me"
+    dataset = tmp_path / "data" / "mine"
+    dataset.parent.mkdir()
+    (dataset.parent / ".mine.lock").symlink_to(victim)
+    with pytest.raises(BenchmarkError, match="is a symbolic link"):
+        with folder_lock(dataset, what="dataset folder", lock_file=dataset_lock_file(dataset)):
+            pass
+    assert victim.read_text() == "keep me"

@@ -26,7 +26,8 @@ source: null         # import-official: folder in the authors' layout
 name: null           # import-official: dataset name to create
 predictions: null    # score / validate / compare: a predictions file (a run folder: its predictions.parquet)
 other: null          # compare: the second predictions file
-checkpoint: null     # avoid / predict / figures: a run folder or checkpoint file
+checkpoint: null     # avoid / predict / figures / evaluate: a run folder or checkpoint file
+subset: null         # evaluate: train | val | test_unseen_motions | test_unseen_scenes | all (null: the split's test subset)
 video: null          # predict: a video file or folder
 what: adapters       # ls: adapters | datasets | splits | protocols | experiments
 stride_frames: null  # predict: steps between predictions at 30 Hz (null: 6, i.e. 5 Hz)

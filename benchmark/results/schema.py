@@ -160,7 +160,7 @@ def _convert(value: Any, hint: Any, where: str, source: str) -> Any:
                 continue
         raise BenchmarkError(f"{source}: field {where!r} must be {_type_name(hint)}, got {value!r}"[:300])
     if dataclasses.is_dataclass(hint):
-        return _build(hint, value, where, source)
+        return build_record(hint, value, where, source)
     if origin is dict or origin is list:
         container = dict if origin is dict else list
         if not isinstance(value, container):
@@ -181,7 +181,9 @@ def _convert(value: Any, hint: Any, where: str, source: str) -> Any:
     return float(value) if hint is float else value
 
 
-def _build(cls: type, value: Any, where: str, source: str) -> Any:
+def build_record(cls: type, value: Any, where: str, source: str) -> Any:
+    """``value`` as the dataclass ``cls``, every field checked against its type hint (strict: unknown
+    and missing fields are errors naming ``source`` and the field)."""
     if not isinstance(value, dict):
         raise BenchmarkError(f"{source}: field {where or '(top level)'!r} must be an object, got {type(value).__name__}")
     hints = typing.get_type_hints(cls)
@@ -196,6 +198,24 @@ def _build(cls: type, value: Any, where: str, source: str) -> Any:
     if unknown:
         raise BenchmarkError(f"{source}: unknown field(s) {', '.join(prefix + n for n in unknown)}; valid: {', '.join(names)}")
     return cls(**{n: _convert(value[n], hints[n], prefix + n, source) for n in names if n in value})
+
+
+def check_metrics(metrics: dict[str, MetricValue | None], source: str) -> None:
+    """Every metric is one of the metric table's and lies in its unit's range."""
+    known = metric_names(kl=True)
+    for name, metric in metrics.items():
+        if name not in known:
+            err = unknown_name("metric", name, known)
+            raise BenchmarkError(f"{source}: field 'metrics.{name}': {err}")
+        if metric is None:
+            continue
+        upper = 1.0 if metric_info(name).unit == PERCENT else math.inf
+        for part in ("value", "ci_low", "ci_high"):
+            number = getattr(metric, part)
+            if number is not None and not 0.0 <= number <= upper:
+                raise BenchmarkError(
+                    f"{source}: field 'metrics.{name}.{part}' is {number}; must lie in [0, {upper}]"
+                )
 
 
 def _check_choice(source: str, where: str, value: str, choices: tuple[str, ...]) -> None:
@@ -218,20 +238,7 @@ def _check_semantics(record: ResultRecord, source: str) -> None:
         datetime.fromisoformat(record.created)
     except ValueError:
         raise BenchmarkError(f"{source}: field 'created' is {record.created!r}, not an ISO 8601 time") from None
-    known = metric_names(kl=True)
-    for name, metric in record.metrics.items():
-        if name not in known:
-            err = unknown_name("metric", name, known)
-            raise BenchmarkError(f"{source}: field 'metrics.{name}': {err}")
-        if metric is None:
-            continue
-        upper = 1.0 if metric_info(name).unit == PERCENT else math.inf
-        for part in ("value", "ci_low", "ci_high"):
-            number = getattr(metric, part)
-            if number is not None and not 0.0 <= number <= upper:
-                raise BenchmarkError(
-                    f"{source}: field 'metrics.{name}.{part}' is {number}; must lie in [0, {upper}]"
-                )
+    check_metrics(record.metrics, source)
 
 
 def validate_result(d: dict[str, Any], *, source: str = "<dict>") -> ResultRecord:
@@ -243,7 +250,7 @@ def validate_result(d: dict[str, Any], *, source: str = "<dict>") -> ResultRecor
         raise BenchmarkError(
             f"{source}: schema_version {version!r} is not supported; this copilot-bench reads version {SCHEMA_VERSION}"
         )
-    record = _build(ResultRecord, d, "", source)
+    record = build_record(ResultRecord, d, "", source)
     record.source = source
     _check_semantics(record, source)
     return record

@@ -1,0 +1,103 @@
+"""`copilot-bench evaluate MODEL data=OTHER`: a shipped or trained model scored on another dataset,
+through the CLI as a user types it."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from benchmark.cli import main
+from benchmark.data.format import open_dataset
+from benchmark.results.evaluation import load_evaluation
+from tests.cli_helpers import cli_fails
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = ROOT / "leaderboards" / "synth_small" / "cpu" / "results"
+ROOT_3D_ST = SHIPPED / "copilot_3d_st-root-rgb-map.model.pt"
+
+
+def _evaluate(capsys, *args: str) -> list[str]:
+    main(["evaluate", *args, "bootstrap.replicates=20"])
+    return capsys.readouterr().out.strip().splitlines()
+
+
+def test_a_shipped_model_on_another_dataset(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
+    out = _evaluate(capsys, str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                    f"paths.runs={tmp_path}")
+    folder = Path(out[-1])
+    assert folder.parent.parent.parent == tmp_path / "evaluations"
+    assert folder.name == "all" and folder.parent.name.startswith("copilot_3d_st-root-rgb-map-cpu-ckpt")
+    record = load_evaluation(folder / "evaluation.json")
+    dataset = open_dataset(tiny_data_root / "synth_tiny")
+    assert record.trained_on.dataset == "synth_small" and record.data.name == "synth_tiny"
+    assert record.data.labels_hash == dataset.labels_sha256 and record.data.frames_hash == dataset.frames_sha256
+    assert record.trained_on.labels_hash != record.data.labels_hash and len(record.checkpoint.sha256) == 64
+    assert record.subset.split_file is None and record.counts["windows"] == len(dataset.windows)
+    predictions = pd.read_parquet(folder / "predictions.parquet")
+    assert len(predictions) == len(dataset.windows) and (folder / "maps.npy").is_file()
+    assert out[0].startswith("evaluated: copilot_3d_st trained on synth_small, scored on synth_tiny/all")
+    assert [line.split()[0] for line in out[1:5]] == ["Col", "col", "F1@4", "KL"]
+    assert "[" in out[1] and "%" in out[1] and record.metrics["kl"] is not None     # maps scored: KL
+    again = _evaluate(capsys, str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                      f"paths.runs={tmp_path}")
+    assert again[0].startswith("finished evaluation found, reusing it") and again[-1] == str(folder)
+    cli_fails(capsys, ["evaluate", str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                       f"paths.runs={tmp_path}", "bootstrap.replicates=7"],
+              "holds another evaluation (it differs in bootstrap); pass out=DIR")
+
+
+def test_a_split_subset_and_a_run_folder(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    main(["run", "model=prior", "split=unseen_motions", "data=synth_tiny", "protocol=smoke",
+          f"paths.data={tiny_data_root}", f"paths.runs={runs}", "bootstrap.replicates=20"])
+    run_folder = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    result = json.loads((run_folder / "result.json").read_text())
+    out = _evaluate(capsys, str(run_folder.parent), "data=synth_tiny", f"paths.data={tiny_data_root}",
+                    f"paths.runs={runs}", "subset=test_unseen_motions")
+    record = load_evaluation(Path(out[-1]) / "evaluation.json")
+    assert record.subset.name == "test_unseen_motions" and record.subset.split_sha256 == result["split"]["sha256"]
+    assert record.counts == result["counts"]           # the same windows the run scored
+    assert record.metrics["col_acc"].value == pytest.approx(result["metrics"]["col_acc"]["value"])
+    default = _evaluate(capsys, str(run_folder.parent), "data=synth_tiny", f"paths.data={tiny_data_root}",
+                        f"paths.runs={runs}")                       # the split group's test subset: unseen scenes
+    assert Path(default[-1]).name == "test_unseen_scenes"
+
+
+def test_an_imported_official_export(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
+    """What a user with the real release runs first: a shipped model on an imported dataset."""
+    export = tmp_path / "release"
+    main(["export-official", "data=synth_tiny", f"paths.data={tiny_data_root}", f"out={export}"])
+    data = tmp_path / "data"
+    main(["import-official", str(export), "name=imported", f"paths.data={data}"])
+    capsys.readouterr()
+    out = _evaluate(capsys, str(ROOT_3D_ST), "data=imported", "subset=all", f"paths.data={data}",
+                    f"paths.runs={tmp_path / 'runs'}")
+    record = load_evaluation(Path(out[-1]) / "evaluation.json")
+    assert record.data.name == "imported" and record.trained_on.dataset == "synth_small"
+    assert record.counts["windows"] == len(open_dataset(data / "imported").windows)
+
+
+def test_refusals_name_the_bad_value(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
+    base = ["data=synth_tiny", f"paths.data={tiny_data_root}", f"paths.runs={tmp_path}"]
+    cli_fails(capsys, ["evaluate", *base], "evaluate needs a model: evaluate MODEL data=NAME")
+    cli_fails(capsys, ["evaluate", str(ROOT_3D_ST), *base, "subset=tset"],
+              "unknown subset 'tset'", "Valid: all, test_unseen_motions, test_unseen_scenes, train, val")
+    cli_fails(capsys, ["evaluate", str(tmp_path / "nothing"), *base], f"no checkpoint at {tmp_path / 'nothing'}")
+    cli_fails(capsys, ["evaluate", str(ROOT_3D_ST), "data=synth_small", f"paths.data={tmp_path / 'empty'}"],
+              "dataset folder not found", "copilot-bench generate data=synth_small")
+    assert not (tmp_path / "empty").exists()           # nothing generated
+
+
+def test_another_image_size_is_refused(capsys, tmp_path: Path) -> None:
+    """An imported dataset made at 16 px cannot feed a model trained at 64 px."""
+    from tests.data.release_fixture import build_release
+
+    release = build_release(tmp_path / "release")
+    data = tmp_path / "data"
+    main(["import-official", str(release), "name=small16", f"paths.data={data}", "protocol.image_size=16"])
+    capsys.readouterr()
+    cli_fails(capsys, ["evaluate", str(ROOT_3D_ST), "data=small16", "subset=all", f"paths.data={data}",
+                       f"paths.runs={tmp_path}"],
+              "was trained at 64x64 px, but dataset 'small16' has 16x16 px images")
