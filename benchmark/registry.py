@@ -7,6 +7,7 @@ stays fast and a broken third-party package fails only when it is used.
 """
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata
@@ -146,6 +147,35 @@ def factory_for(model_cfg: Mapping[str, Any]) -> tuple[Callable[..., Any], str]:
         return _import_target(label), label
     label = str(model_cfg["name"])
     return get_adapter_factory(label), label
+
+
+@functools.lru_cache(maxsize=1)
+def _distributions() -> Mapping[str, list[str]]:
+    """Top-level import names -> installed distributions (a scan of every installed package: once)."""
+    return metadata.packages_distributions()
+
+
+def adapter_code(model_cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """Which code builds ``model_cfg``: the factory's module, the sha256 of that module's source file,
+    and the installed distribution (name and version) it comes from, None where it comes from none.
+    Every result records it and it is part of a training's identity, so an edited adapter (shipped or
+    a plug-in) is never silently reused."""
+    import sys
+    from pathlib import Path
+
+    from benchmark.atomic import sha256_file
+
+    factory, label = factory_for(model_cfg)
+    module = str(getattr(factory, "__module__", "") or "")
+    file = getattr(sys.modules.get(module), "__file__", None)
+    dists = _distributions().get(module.split(".")[0], [])
+    name = dists[0] if dists else None
+    try:
+        version = metadata.version(name) if name else None
+    except metadata.PackageNotFoundError:
+        version = None
+    return {"adapter": label, "module": module or None, "distribution": name, "version": version,
+            "source_sha256": sha256_file(Path(file)) if file and Path(file).is_file() else None}
 
 
 def build_from_config(model_cfg: Mapping[str, Any], *, image_size: int) -> Any:

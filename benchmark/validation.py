@@ -174,6 +174,13 @@ def text(v: Any) -> str | None:
     return None if isinstance(v, str) and v else "must be a non-empty string"
 
 
+def folder_name(v: Any) -> str | None:
+    """A name that becomes one folder of a path (benchmark.names): it may not leave its root."""
+    from benchmark.names import RULE, SAFE_NAME
+
+    return None if isinstance(v, str) and SAFE_NAME.fullmatch(v) else RULE
+
+
 def choice(options: Sequence[Any], *, none: bool = False) -> Check:
     """One of ``options`` (``none``: or null); the error suggests the closest."""
     def check(v: Any) -> str | None:
@@ -228,6 +235,13 @@ def _pretrained_modes() -> tuple[object, ...]:
     return PRETRAINED_MODES
 
 
+def nullable(check: Check) -> Check:
+    """``check``, or null (a command argument that is unset)."""
+    def wrapped(v: Any) -> str | None:
+        return None if v is None else check(v)
+    return wrapped
+
+
 def optional(check: Check) -> Check:
     """Marks a documented protocol key a protocol file may leave out (it has a default,
     docs/protocol.md): setting one where it is absent adds it, as ``model.options`` entries are added."""
@@ -244,11 +258,13 @@ SETTINGS: dict[str, Check] = {
     "samples": integer(1),
     "stride_frames": integer(1, none=True),
     "bootstrap.replicates": integer(0), "bootstrap.seed": integer(0, MAX_SEED),
+    "bootstrap.unit": choice(("sequence", "scene")),
     "profile.batch_size": integer(1), "profile.steps": integer(1), "profile.device": choice(("auto", "cpu", "cuda")),
     "size": lambda v: choice(_sizes(), none=True)(v),
     "model.views": views, "model.modality": choice(("rgb", "depth")), "model.map": boolean,
     "model.size": lambda v: choice(_sizes(), none=True)(v),
-    "protocol.name": text, "protocol.size": lambda v: choice(_sizes())(v),
+    "data.name": folder_name, "protocol.name": folder_name, "name": nullable(folder_name),
+    "protocol.size": lambda v: choice(_sizes())(v),
     "protocol.pretrained": optional(lambda v: choice(_pretrained_modes())(v)),
     "protocol.image_size": integer(1), "protocol.batch_size": integer(1), "protocol.eval_batch_size": integer(1),
     "protocol.max_epochs": integer(1), "protocol.limit_train_batches": batches, "protocol.limit_val_batches": batches,

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The one definition of the layers, lowest first: (name, packages). A package is a sub-package or
 #: top-level module of ``benchmark``; ``__init__`` is the root module (the version).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("facts", ("__init__", "constants", "errors", "atomic", "views", "locking", "memory", "conf")),
+    ("facts", ("__init__", "constants", "errors", "atomic", "views", "locking", "memory", "names", "conf")),
     ("contracts", ("contract", "registry", "draw")),
     ("engines", ("sim", "metrics")),
     ("data", ("data",)),

@@ -21,8 +21,8 @@ import pandas as pd
 
 from benchmark.atomic import atomic_write_json, read_json
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
-from benchmark.data.integrity import (CHECKED, check_contents, combined_sha256, file_sha256, frame_digests,
-                                      labels_sha256, write_record)
+from benchmark.data.integrity import (CHECKED, check_contents, check_label_values, combined_sha256, file_sha256,
+                                      frame_digests, labels_sha256, write_record)
 from benchmark.data.stats import whole_statistics
 from benchmark.errors import ID_LIST_LIMIT, BenchmarkError, unknown_name
 from benchmark.sim.record import FurnitureItem, SceneResult, ScenePlan
@@ -381,6 +381,7 @@ def open_dataset(path: Path | str, *, verify: bool = False, check_files: bool = 
     if n and int((windows["map_start"] + windows["map_count"]).max()) > arrays["map_pixels"].shape[0]:
         raise BenchmarkError(f"corrupt dataset file {path / WINDOWS_FILE}: map offsets beyond map_pixels.npy")
     try:
+        check_label_values(windows)
         labels = labels_sha256(windows)
     except (TypeError, ValueError) as e:  # a column of the wrong type
         raise BenchmarkError(f"corrupt dataset file {path / WINDOWS_FILE}: {str(e).splitlines()[0]}") from None

@@ -51,6 +51,41 @@ LABEL_COLUMNS = ["sample_id", "scene_id", "sequence_id", "window_index", "start_
                  "collision_step"]
 
 
+#: Label columns that hold integers, and the values each may take (None: any integer >= 0).
+_INTEGER_LABELS: dict[str, tuple[int, ...] | None] = {"window_index": None, "start_step": None, "col": (0, 1)}
+
+
+def check_label_values(windows: pd.DataFrame) -> None:
+    """Labels are integers of their allowed values, checked on every open: the hash reads labels as
+    integers, so a fractional ``col`` (0.9) would hash as its truncation (0) and pass unnoticed while
+    the loader trained on the float. Raises ValueError naming the column, a bad row and the rule."""
+    def bad(column: str, rule: str, where: np.ndarray) -> ValueError:
+        row = int(np.flatnonzero(where)[0])
+        value = windows[column].iloc[row]
+        return ValueError(f"column {column!r} must hold {rule}; row {row} (sample {windows['sample_id'].iloc[row]}) "
+                          f"holds {value!r}")
+
+    for column, allowed in _INTEGER_LABELS.items():
+        values = windows[column]
+        if not pd.api.types.is_integer_dtype(values.dtype) or pd.api.types.is_bool_dtype(values.dtype):
+            raise ValueError(f"column {column!r} must be of an integer type, not {values.dtype}")
+        array = values.to_numpy()
+        outside = ~np.isin(array, allowed) if allowed is not None else array < 0
+        if outside.any():
+            raise bad(column, f"{' or '.join(map(str, allowed))}" if allowed else "integers >= 0", outside)
+    step = windows["collision_step"]
+    if not pd.api.types.is_integer_dtype(step.dtype) and not step.isna().all():
+        raise ValueError(f"column 'collision_step' must be of an (optionally null) integer type, not {step.dtype}")
+    rows = [np.asarray(j) for j in windows["joint"]]
+    kinds = {r.dtype.kind for r in rows}
+    joint = np.stack(rows) if rows and len({r.shape for r in rows}) == 1 else None
+    if rows and (not kinds <= {"i", "u"} or joint is None or not np.isin(joint, (0, 1)).all()):
+        row = next(i for i, r in enumerate(rows) if r.dtype.kind not in "iu" or r.shape != rows[0].shape
+                   or not np.isin(r, (0, 1)).all())
+        raise ValueError(f"column 'joint' must hold lists of 0 or 1 integers; row {row} (sample "
+                         f"{windows['sample_id'].iloc[row]}) holds {rows[row].tolist()!r}")
+
+
 def labels_sha256(windows: pd.DataFrame) -> str:
     """Hash of the window labels: a canonical JSON of LABEL_COLUMNS of the windows table, row by row.
 

@@ -39,6 +39,7 @@ from benchmark.data.paths import tier_names
 from benchmark.data.splits import write_split
 from benchmark.data.stats import format_statistics
 from benchmark.errors import BenchmarkError
+from benchmark.names import check_name
 from benchmark.sim.label import windows as window_starts
 from benchmark.sim.record import SceneResult, ScenePlan, SequenceRecord, WindowRecord
 
@@ -664,7 +665,13 @@ def _sequence_ids(scenes: list[tuple[str, list[str]]]) -> dict[tuple[str, str], 
 
 
 def _start_or_resume(out_dir: Path, cfg: dict[str, Any]) -> None:
+    """Start an import in a new or empty folder, or resume the unfinished one it holds; a folder
+    holding anything else is refused, so the import never writes over or deletes files it did not make."""
     path = out_dir / GENERATOR_FILE
+    if not path.exists() and out_dir.is_dir() and any(out_dir.iterdir()):
+        first = sorted(p.name for p in out_dir.iterdir())[0]
+        raise BenchmarkError(f"import target {out_dir} is not empty (it holds {first!r} and is no unfinished import); "
+                             "choose another name or empty it")
     if path.exists():
         stored = read_json(path, what="import config")
         if stored != cfg:
@@ -683,6 +690,7 @@ def import_official(src: Path, out_dir: Path, *, name: str, image_size: int, pro
     With two or more scenes the dataset gets its split (``<out_dir>/<name>.v1.json``), so
     ``copilot-bench run data=<name>`` works right away.
     """
+    check_name("name", name)
     if name in tier_names():
         raise BenchmarkError(f"import name {name!r} is a shipped synth tier; choose another "
                              f"(taken: {', '.join(tier_names())})")

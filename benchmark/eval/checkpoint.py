@@ -1,6 +1,10 @@
 """A portable checkpoint: the adapter's config and weights, independent of Lightning.
 
-``avoid``, ``predict`` and ``figures`` load models from it without knowing how they were trained.
+``avoid``, ``predict``, ``figures`` and ``evaluate`` load models from it without knowing how they
+were trained. Shipped ``model.pt`` files are passed around, so reading one never runs code: it is
+read with ``weights_only=True`` (tensors and plain types only), and its model config may name only
+a registered adapter or an entry point, never an import path (``_target_``), unless the caller's
+own config names that very target (a training the user started with it).
 """
 from __future__ import annotations
 
@@ -37,12 +41,37 @@ def resolve_checkpoint(path: str | Path) -> Path:
     raise BenchmarkError(f"no checkpoint at {p}: expected a run folder containing {CHECKPOINT_NAME} or the file itself")
 
 
-def load_model(path: str | Path) -> tuple[nn.Module, dict[str, Any]]:
-    """Rebuild the adapter from a checkpoint; returns ``(adapter in eval mode, checkpoint dict)``."""
-    file = resolve_checkpoint(path)
+def read_checkpoint(file: Path) -> Any:
+    """``torch.load`` of tensors and plain types only: a pickled object (which would run code as it is
+    read) is refused in one line, as is a truncated or foreign file."""
+    import pickle
+
     try:
-        ckpt = torch.load(file, map_location="cpu", weights_only=False)
-        adapter = build_from_config(ckpt["model"], image_size=int(ckpt["image_size"]))
+        return torch.load(file, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:
+        raise BenchmarkError(f"refusing to load checkpoint {file}: it holds objects other than tensors and plain "
+                             "types (a pickled object runs code when it is read)") from None
+    except Exception as exc:  # a truncated or foreign file: say which one
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        raise BenchmarkError(f"cannot load checkpoint {file}: {type(exc).__name__}: {first}") from None
+
+
+def load_model(path: str | Path, *, trusted_target: str | None = None) -> tuple[nn.Module, dict[str, Any]]:
+    """Rebuild the adapter from a checkpoint; returns ``(adapter in eval mode, checkpoint dict)``.
+
+    ``trusted_target``: the ``_target_`` the caller's own config names (a file may not choose one)."""
+    file = resolve_checkpoint(path)
+    ckpt = read_checkpoint(file)
+    try:
+        model = ckpt["model"]
+        target = model.get("_target_") if isinstance(model, Mapping) else None
+        if target is not None and target != trusted_target:
+            from benchmark.registry import list_adapters
+
+            raise BenchmarkError(f"checkpoint {file} names model _target_ {target!r}, an import path a file may not "
+                                 f"choose (it would run that code); a checkpoint may name only a registered adapter "
+                                 f"({', '.join(list_adapters())} or an entry point, docs/adapters.md)")
+        adapter = build_from_config(model, image_size=int(ckpt["image_size"]))
         adapter.load_state_dict(ckpt["state_dict"])
     except BenchmarkError:
         raise

@@ -54,13 +54,37 @@ def split_provenance(name: str, subset: str, split: Any) -> dict[str, Any]:
     return {"name": name, "subset": subset, "file": split.path.name, "sha256": split.sha256}
 
 
+#: The trainer settings that can change a number (devices and precision change the arithmetic,
+#: ``deterministic`` the kernels); logging settings do not.
+TRAINER_IDENTITY: tuple[str, ...] = ("accelerator", "devices", "num_nodes", "strategy", "precision", "deterministic")
+
+
+def trainer_settings(cfg: DictConfig) -> dict[str, Any] | None:
+    """The ``TRAINER_IDENTITY`` keys of ``cfg.trainer`` (None for a config.yaml without a trainer section)."""
+    trainer = cfg.get("trainer")
+    if trainer is None:
+        return None
+    return {k: OmegaConf.to_container(trainer, resolve=True).get(k) for k in TRAINER_IDENTITY}
+
+
+def bootstrap_unit(cfg: DictConfig) -> str:
+    """``bootstrap.unit``; a config.yaml written before it existed resampled sequences."""
+    return str(cfg.bootstrap.get("unit", "sequence"))
+
+
 def run_settings(cfg: DictConfig) -> dict[str, Any]:
     """The resolved settings a result depends on besides its folder's name: the whole protocol, the
-    model config (protocol size filled in), the seed and the bootstrap."""
+    model config (protocol size filled in) and the code that builds it (``registry.adapter_code``),
+    the trainer settings that change numbers, the seed and the bootstrap."""
     protocol = OmegaConf.to_container(cfg.protocol, resolve=True)
     bootstrap = cfg.get("bootstrap")  # absent from a config.yaml older than the bootstrap settings
-    return {"protocol": protocol, "model": model_config(cfg), "seed": cfg.get("seed"),
-            "bootstrap": None if bootstrap is None else OmegaConf.to_container(bootstrap, resolve=True)}
+    from benchmark.registry import adapter_code
+
+    model = model_config(cfg)
+    return {"protocol": protocol, "model": model, "adapter_code": adapter_code(model), "trainer": trainer_settings(cfg),
+            "seed": cfg.get("seed"),
+            "bootstrap": None if bootstrap is None else {"unit": "sequence",
+                                                         **OmegaConf.to_container(bootstrap, resolve=True)}}
 
 
 def artifact_hashes(eval_dir: Path) -> dict[str, dict[str, str]]:
@@ -138,7 +162,8 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
     predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
                               desc=f"evaluate {subset}")
     labels = loader.dataset.labels_frame()
-    scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
+    scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed),
+                   unit=bootstrap_unit(cfg))
     write_predictions(eval_dir, predictions)
     if tmp_maps.exists():
         os.replace(tmp_maps, eval_dir / "maps.npy")

@@ -78,11 +78,11 @@ def resumed_epochs(checkpoint: Path | None) -> list[int]:
 def read_resume_state(checkpoint: Path) -> dict[str, Any]:
     """The :class:`ResumeState` saved in a Lightning checkpoint, with the checkpoint's ``epoch``;
     a checkpoint written before it existed (no state) cannot be resumed exactly and is refused."""
-    try:
-        ckpt = torch.load(checkpoint, map_location="cpu", weights_only=False)
-    except Exception as exc:  # a truncated or foreign file: say which one
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        raise BenchmarkError(f"cannot load checkpoint {checkpoint}: {type(exc).__name__}: {first}") from None
+    from benchmark.eval.checkpoint import read_checkpoint
+
+    ckpt = read_checkpoint(checkpoint)
+    if not isinstance(ckpt, dict):
+        raise BenchmarkError(f"cannot load checkpoint {checkpoint}: not a Lightning checkpoint")
     state = ckpt.get("callbacks", {}).get(ResumeState.__qualname__)
     if state is None:
         raise BenchmarkError(f"checkpoint {checkpoint} has no resume state (written by an older copilot-bench), so "

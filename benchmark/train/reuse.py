@@ -27,14 +27,23 @@ def _short(value: Any) -> str:
     return text if len(text) <= MAX_SHOWN else text[: MAX_SHOWN - 3] + "..."
 
 
+def same_value(a: Any, b: Any) -> bool:
+    """Equal with their types: ``limit_train_batches`` 1 (one batch) is not 1.0 (the whole subset),
+    nor ``True`` 1; lists compare item by item."""
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(same_value(x, y) for x, y in zip(a, b))
+    return type(a) is type(b) and a == b
+
+
 def differences(recorded: Any, now: Any, prefix: str = "") -> list[str]:
-    """Dotted keys whose values differ, as ``key (<there> there, <now> now)``; a missing key reads as None."""
+    """Dotted keys whose values differ (with their types), as ``key (<there> there, <now> now)``; a
+    missing key reads as None."""
     if isinstance(recorded, Mapping) and isinstance(now, Mapping):
         out: list[str] = []
         for key in sorted(set(recorded) | set(now), key=str):
             out += differences(recorded.get(key), now.get(key), f"{prefix}{key}.")
         return out
-    if recorded == now:
+    if same_value(recorded, now):
         return []
     return [f"{prefix.rstrip('.')} ({_short(recorded)} there, {_short(now)} now)"]
 
@@ -65,6 +74,8 @@ def check_result_reusable(cfg: DictConfig, eval_dir: Path, record: Any) -> None:
             raise BenchmarkError(f"finished run {eval_dir} records no settings and has no config.yaml to compare; "
                                  "delete it to rerun")
         recorded = run_settings(stored)
+    if isinstance(recorded.get("bootstrap"), Mapping):   # recorded before the unit was a setting: sequences
+        recorded = {**recorded, "bootstrap": {"unit": "sequence", **recorded["bootstrap"]}}
     diffs = differences(recorded, run_settings(cfg))
     try:
         split = find_split(str(cfg.data.name), resolve_data_root(cfg.paths.data) / str(cfg.data.name))
@@ -73,8 +84,23 @@ def check_result_reusable(cfg: DictConfig, eval_dir: Path, record: Any) -> None:
     if split is not None:
         diffs += differences({"split_sha256": record.split.sha256, "labels_sha256": record.data.labels_hash},
                              {"split_sha256": split.sha256, "labels_sha256": split.labels_sha256})
+    frames = _frames_sha256(cfg)
+    if frames is not None:
+        diffs += differences({"frames_sha256": record.data.frames_hash}, {"frames_sha256": frames})
     if diffs:
         raise _refuse("finished run", eval_dir, diffs)
+
+
+def _frames_sha256(cfg: DictConfig) -> str | None:
+    """The frames hash of the dataset ``cfg`` names as it is now (None when it is not there: the run
+    will generate it or say why not); opening re-hashes every file changed since its last check."""
+    from benchmark.data.format import open_dataset
+    from benchmark.data.paths import resolve_data_root
+
+    folder = resolve_data_root(cfg.paths.data) / str(cfg.data.name)
+    if not (folder / "dataset.json").is_file():
+        return None
+    return open_dataset(folder).frames_sha256
 
 
 def check_training_reusable(train_dir: Path, recorded: Mapping[str, Any], identity: Mapping[str, Any], *,

@@ -80,15 +80,21 @@ def _run(cfg: DictConfig, paths: RunPaths) -> Path:
 
 def _identity(cfg: DictConfig, context: DataContext) -> dict[str, Any]:
     """What a training depends on; a reused or resumed training must match all of it (a protocol
-    edited under the same name, or a regenerated dataset, must not silently reuse old weights).
-    The resolved protocol itself is kept so that a refusal can name the keys that differ."""
+    edited under the same name, other trainer settings, an edited adapter, a regenerated dataset or
+    changed frames must not silently reuse old weights). The resolved protocol itself is kept so that a refusal can name
+    the keys that differ."""
     import hashlib
     import json
+
+    from benchmark.eval.evaluate import trainer_settings
+    from benchmark.registry import adapter_code
 
     protocol = OmegaConf.to_container(cfg.protocol, resolve=True)
     digest = hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()
     return {"dataset": context.dataset.name, "labels_sha256": context.dataset.labels_sha256,
-            "split_sha256": context.split.sha256, "protocol_sha256": digest, "protocol": protocol}
+            "frames_sha256": context.dataset.frames_sha256, "split_sha256": context.split.sha256,
+            "protocol_sha256": digest, "protocol": protocol, "trainer": trainer_settings(cfg),
+            "adapter_code": adapter_code(model_config(cfg))}
 
 
 def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tuple[torch.nn.Module, dict[str, Any]]:
@@ -108,7 +114,7 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
         record = read_json(record_path, what="training record")
         check_training_reusable(paths.train_dir, record.get("identity", {}), identity, what="training in")
         print(f"finished training found, reusing it: {paths.train_dir}")
-        adapter, _ = load_model(paths.train_dir / CHECKPOINT_NAME)
+        adapter, _ = load_model(paths.train_dir / CHECKPOINT_NAME, trusted_target=model_config(cfg).get("_target_"))
         return adapter, record
     if last.exists():
         state = read_resume_state(last)
@@ -206,11 +212,14 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
             logger=make_logger(str(cfg.trainer.get("logger", "csv")), paths.train_dir), default_root_dir=paths.train_dir,
             enable_model_summary=False, num_sanity_val_steps=0,
         )
-        trainer.fit(module, train_loader, val_loader, ckpt_path=str(resume_from) if resume_from else None)
+        trainer.fit(module, train_loader, val_loader, ckpt_path=str(resume_from) if resume_from else None,
+                    weights_only=True)
         if not is_rank_zero():
             return adapter, record
         best = checkpoint.best_model_path or str(paths.train_dir / "checkpoints" / "last.ckpt")
-        state = torch.load(best, map_location="cpu", weights_only=False)
+        from benchmark.eval.checkpoint import read_checkpoint
+
+        state = read_checkpoint(Path(best))
         module.load_state_dict(state["state_dict"])
         from benchmark.train.curves import convergence, draw_curves, read_epochs
 
