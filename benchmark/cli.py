@@ -21,6 +21,8 @@ OPTIONAL_LAUNCHERS = {"slurm": ("hydra_plugins.hydra_submitit_launcher", "slurm"
 #: Commands whose first positional argument becomes an override.
 POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "predictions",
               "curves": "checkpoint", "evaluate": "checkpoint"}
+#: Commands that read the dataset a predictions file was made on from the record beside it.
+FOLLOW_PREDICTIONS = ("score", "validate", "compare")
 USAGE = """usage: copilot-bench <command> [key=value ...]
 
 commands:
@@ -112,6 +114,13 @@ def _cmd_run(cfg) -> None:
         raise BenchmarkError(f"experiment {e.name!r} ran nothing: it lists {len(e.runs)} run(s) and splits "
                              f"{list(e.splits)}; it needs at least one of each")
     if is_rank_zero():
+        from benchmark.results.schema import RESULT_FILE, load_result
+        from benchmark.results.summary import summary_lines
+
+        for folder in folders:
+            record = load_result(Path(folder) / RESULT_FILE)
+            print(f"{record.run_id} ({record.counts['windows']} windows, 95 % intervals):")
+            print("\n".join(f"  {line}" for line in summary_lines(record.metrics)))
         print(folders[-1])
 
 
@@ -182,9 +191,11 @@ def _cmd_import(cfg) -> None:
     from benchmark.data.paths import resolve_data_root
     from benchmark.locking import dataset_lock_file, folder_lock
 
+    from benchmark.names import check_name
+
     if not cfg.source or not cfg.name:
         raise BenchmarkError("import-official needs a source folder and name=NAME: import-official DIR name=NAME")
-    out_dir = resolve_data_root(cfg.paths.data) / str(cfg.name)
+    out_dir = resolve_data_root(cfg.paths.data) / check_name("name", cfg.name)
     with folder_lock(out_dir, what="dataset folder", lock_file=dataset_lock_file(out_dir)):
         print(import_official(Path(cfg.source), out_dir, name=str(cfg.name),
                               image_size=int(cfg.protocol.image_size)).path)
@@ -294,6 +305,10 @@ def main(argv: Sequence[str] | None = None) -> None:
             raise unknown_name("command", command, COMMANDS)
         if command in POSITIONAL and rest and "=" not in rest[0] and not rest[0].startswith("-"):
             rest = [f"{POSITIONAL[command]}={rest[0]}", *rest[1:]]
+        if command in FOLLOW_PREDICTIONS:
+            from benchmark.eval.rescore import follow_predictions
+
+            rest = follow_predictions(rest)
         rest = check_overrides(rewrite_overrides(rest))
     except BenchmarkError as exc:
         _fail(str(exc))

@@ -27,14 +27,16 @@ name: null           # import-official: dataset name to create
 predictions: null    # score / validate / compare: a predictions file (a run folder: its predictions.parquet)
 other: null          # compare: the second predictions file
 checkpoint: null     # avoid / predict / figures / evaluate: a run folder or checkpoint file
-subset: null         # evaluate: train | val | test_unseen_motions | test_unseen_scenes | all (null: the split's test subset)
+subset: null         # evaluate / score / compare / validate: train | val | test_unseen_motions | test_unseen_scenes | all (null: the split's test subset)
 video: null          # predict: a video file or folder
 what: adapters       # ls: adapters | datasets | splits | protocols | experiments
 stride_frames: null  # predict: steps between predictions at 30 Hz (null: 6, i.e. 5 Hz)
 samples: 4           # figures: windows to draw
 # avoid: closed-loop collision avoidance (docs/avoid.md)
 avoid: {delta_deg: 5.0, threshold: 0.5, max_sequences: null, figures: 6, subset: test}
-bootstrap: {replicates: 1000, seed: 0}
+# The bootstrap behind every interval and paired test: what a replicate resamples is `sequence` or
+# `scene` (scenes, then the sequences within each drawn scene; docs/metrics.md).
+bootstrap: {replicates: 1000, seed: 0, unit: sequence}
 size: null           # profile: adapter size (cpu | paper | tiny); null uses the model config's
 profile: {batch_size: 8, steps: 5, device: auto}
 

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
-from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError
+from benchmark.eval.evaluate import bootstrap_unit
 
 if TYPE_CHECKING:  # the metrics stack (scikit-learn, scipy) loads only when a command scores
     from benchmark.metrics import MetricValue
@@ -19,13 +19,20 @@ COMPARE_METRICS: tuple[str, ...] = ("col_acc", "f1@4", "f1@6", "f1@10", "col_aur
 
 
 def _labels_and_loader(cfg: DictConfig, *, views: list[str] | None = None):
+    """The labels the predictions are scored against: the split's test subset, or ``subset=`` (any
+    subset of the dataset's split, or ``all`` of a dataset, as ``evaluate`` wrote them). The dataset
+    must exist: only ``generate`` and ``run`` make one."""
     from benchmark.data.loader import WindowDataset
-    from benchmark.eval.context import prepare_data, split_name
+    from benchmark.data.paths import check_not_corpus, resolve_data_root
+    from benchmark.eval.context import split_name
+    from benchmark.eval.transfer import open_for_evaluation, subset_split
 
-    context = prepare_data(cfg)
-    subset = SPLIT_TEST_SUBSET[split_name(cfg)]
-    data = WindowDataset(context.dataset, context.split, subset, views=views or "all",
-                         heatmap_sigma=float(cfg.protocol.heatmap_sigma))
+    subset = cfg.get("subset")
+    if subset is None:
+        check_not_corpus(cfg.data)
+    dataset = open_for_evaluation(resolve_data_root(cfg.paths.data) / str(cfg.data.name))   # never generated here
+    subset, split = subset_split(dataset, None if subset is None else str(subset), split_name(cfg))
+    data = WindowDataset(dataset, split, subset, views=views or "all", heatmap_sigma=float(cfg.protocol.heatmap_sigma))
     return data.labels_frame(), data
 
 
@@ -118,16 +125,17 @@ def score_command(cfg: DictConfig) -> str:
     path, predictions, maps, labels, data = _load(cfg, cfg.predictions)
     kl = None if maps is None else _kl_from_maps(data, maps, predictions.index.to_numpy())
     # _load validated and ordered the predictions: score the arrays without aligning again.
-    scores = evaluate(label_arrays(labels), prediction_arrays(predictions, kl=kl),
+    scores = evaluate(label_arrays(labels, unit=bootstrap_unit(cfg)), prediction_arrays(predictions, kl=kl),
                       n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
-    payload = {"predictions": str(path), "split": cfg.split.name, "data": cfg.data.name, "counts": scores.counts,
+    where = cfg.subset if cfg.get("subset") is not None else cfg.split.name
+    payload = {"predictions": str(path), "split": where, "data": cfg.data.name, "counts": scores.counts,
                "metrics": {k: (None if v is None else v.to_dict()) for k, v in scores.metrics.items()}}
     if cfg.out:
         from benchmark.atomic import write_once_json
 
         write_once_json(Path(cfg.out), payload)
     lines = [f"{k:<16} {format_metric(v)}" for k, v in scores.metrics.items()]
-    return "\n".join([f"scored {path} on {cfg.data.name}/{cfg.split.name}: {scores.counts}", *lines])
+    return "\n".join([f"scored {path} on {cfg.data.name}/{where}: {scores.counts}", *lines])
 
 
 def compare_command(cfg: DictConfig) -> str:
@@ -141,7 +149,8 @@ def compare_command(cfg: DictConfig) -> str:
                              "split=...")
     (path_a, a, _), (path_b, b, _) = (_read(p, with_maps=False) for p in (cfg.predictions, cfg.other))
     labels, _ = _labels_and_loader(cfg)
-    results = paired_bootstrap(labels, a, b, metrics=COMPARE_METRICS, n_boot=int(cfg.bootstrap.replicates),
+    results = paired_bootstrap(labels, a, b, metrics=COMPARE_METRICS, unit=bootstrap_unit(cfg),
+                               n_boot=int(cfg.bootstrap.replicates),
                                seed=int(cfg.bootstrap.seed))
     lines = [f"paired bootstrap, {path_a} minus {path_b} ({len(labels)} windows):"]
     for metric, r in results.items():
@@ -155,3 +164,47 @@ def check_predictions_file(cfg: DictConfig) -> str:
     """``validate PREDICTIONS``: the file (and its maps) against the split's labels."""
     path, predictions, maps, labels, _ = _load(cfg, cfg.predictions)
     return f"ok: {path} has valid predictions for all {len(labels)} windows" + ("" if maps is None else " and maps")
+
+
+def predictions_origin(path: str | Path) -> tuple[str, dict[str, str]] | None:
+    """The dataset a predictions file was made on and the overrides naming its windows, read from the
+    record beside it: a run's ``result.json`` (its split) or an evaluation's ``evaluation.json`` (its
+    subset); None for a file without one (a submission, a renamed file)."""
+    import json
+
+    from benchmark.results.evaluation import EVALUATION_FILE
+    from benchmark.results.schema import RESULT_FILE
+    from benchmark.results.scoring import PREDICTIONS_FILE, predictions_file
+
+    file = predictions_file(Path(path))
+    if file.name != PREDICTIONS_FILE:      # another file in a run folder is not that run's
+        return None
+    for name, key in ((RESULT_FILE, "split"), (EVALUATION_FILE, "subset")):
+        record = file.with_name(name)
+        if record.is_file():
+            try:
+                d = json.loads(record.read_text())
+                return str(d["data"]["name"]), {key: str(d[key]["name"])}
+            except (OSError, ValueError, KeyError, TypeError):
+                raise BenchmarkError(f"cannot read which dataset {file} belongs to: {record} is damaged") from None
+    return None
+
+
+def follow_predictions(args: list[str]) -> list[str]:
+    """``score`` / ``validate`` / ``compare`` overrides completed from the predictions' own record: without
+    ``data=`` the dataset (and, without ``split=`` / ``subset=``, the windows) it was made on; a ``data=``
+    that names another dataset is refused, naming both."""
+    given = {a.partition("=")[0]: a.partition("=")[2] for a in args if "=" in a}
+    path = given.get("predictions")
+    origin = predictions_origin(path) if path else None
+    if origin is None:
+        return args
+    name, windows = origin
+    chosen = given.get("data", given.get("data.name"))
+    if chosen is not None and chosen != name:
+        raise BenchmarkError(f"{path} holds predictions for dataset {name!r}, not data={chosen!r}; drop data= "
+                             f"(it is read from the predictions' record) or pass data={name}")
+    extra = [] if chosen is not None else [f"data={name}"]
+    if "split" not in given and "subset" not in given:
+        extra += [f"{k}={v}" for k, v in windows.items()]
+    return [*args, *extra]

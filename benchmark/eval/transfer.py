@@ -44,6 +44,7 @@ class EvaluationSpec:
     heatmap_sigma: float
     replicates: int
     bootstrap_seed: int
+    bootstrap_unit: str
 
 
 def spec_from_config(cfg: DictConfig) -> EvaluationSpec:
@@ -57,7 +58,8 @@ def spec_from_config(cfg: DictConfig) -> EvaluationSpec:
         subset=None if cfg.subset is None else str(cfg.subset), default_split=str(cfg.split.name),
         out_dir=None if not cfg.out else Path(str(cfg.out)), runs=Path(str(cfg.paths.runs)),
         eval_batch_size=int(cfg.protocol.eval_batch_size), heatmap_sigma=float(cfg.protocol.heatmap_sigma),
-        replicates=int(cfg.bootstrap.replicates), bootstrap_seed=int(cfg.bootstrap.seed))
+        replicates=int(cfg.bootstrap.replicates), bootstrap_seed=int(cfg.bootstrap.seed),
+        bootstrap_unit=str(cfg.bootstrap.unit))
 
 
 def open_for_evaluation(folder: Path) -> Any:
@@ -162,7 +164,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         "subset": {"name": subset, "split_file": None if split.path.is_dir() else split.path.name,
                    "split_sha256": split.sha256},
         "heatmap_sigma": spec.heatmap_sigma,
-        "bootstrap": {"replicates": spec.replicates, "seed": spec.bootstrap_seed},
+        "bootstrap": {"replicates": spec.replicates, "seed": spec.bootstrap_seed, "unit": spec.bootstrap_unit},
     }
     record_path = out / EVALUATION_FILE
     if record_path.exists():
@@ -180,7 +182,8 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         tmp_maps = out / f".{MAPS_FILE}.tmp"
         predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
                                   desc=f"evaluate {dataset.name}/{subset}")
-        scores = score(data.labels_frame(), predictions, kl=kl, n_boot=spec.replicates, seed=spec.bootstrap_seed)
+        scores = score(data.labels_frame(), predictions, kl=kl, n_boot=spec.replicates, seed=spec.bootstrap_seed,
+                       unit=spec.bootstrap_unit)
         write_predictions(out, predictions)
         if tmp_maps.exists():
             os.replace(tmp_maps, out / MAPS_FILE)

@@ -1,6 +1,9 @@
-"""Sequence-level bootstrap: multinomial replicate weights and percentile intervals.
+"""Sequence- or scene-level bootstrap: multinomial replicate weights and percentile intervals.
 
-Windows of one sequence are correlated, so the resampling unit is the sequence. Every
+Windows of one sequence are correlated, so the resampling unit is at least the sequence. On
+unseen scenes the sequences of one scene share its rooms, so an interval that should cover a new
+set of rooms resamples scenes, then the sequences within each drawn scene (``unit="scene"``, a
+two-stage cluster bootstrap, docs/metrics.md). Every
 metric here is a function of per-sequence sums, so a replicate is ``weights @ sums`` with
 ``weights`` the multinomial counts of each sequence in that replicate ([B, S]); nothing is
 recomputed per window. Weights are drawn one replicate at a time (a draw of S indices and a
@@ -19,6 +22,8 @@ from tqdm import tqdm
 CHUNK = 64
 #: Two-sided 95 % percentile interval.
 CI_LEVEL = 0.95
+#: What a replicate resamples: sequences, or scenes and then the sequences within each drawn scene.
+UNITS: tuple[str, ...] = ("sequence", "scene")
 
 
 def sequence_codes(sequence_ids: np.ndarray) -> tuple[np.ndarray, int]:
@@ -27,19 +32,43 @@ def sequence_codes(sequence_ids: np.ndarray) -> tuple[np.ndarray, int]:
     return codes.astype(np.intp), len(uniques)
 
 
-def replicate_weights(n_sequences: int, *, n_boot: int, seed: int) -> Iterator[np.ndarray]:
+def cluster_codes(sequence_codes_: np.ndarray, n_sequences: int, clusters: np.ndarray) -> np.ndarray:
+    """[S] cluster (scene) code of each sequence code, from per-window sequence codes and cluster ids;
+    a sequence must lie in one cluster."""
+    codes, _ = pd.factorize(np.asarray(clusters), sort=True)
+    out = np.full(n_sequences, -1, dtype=np.intp)
+    out[sequence_codes_] = codes
+    if (out[sequence_codes_] != codes).any():
+        raise ValueError("a sequence's windows lie in more than one scene")
+    return out
+
+
+def replicate_weights(n_sequences: int, *, n_boot: int, seed: int,
+                      clusters: np.ndarray | None = None) -> Iterator[np.ndarray]:
     """Yield float32 chunks [b, S] of multinomial counts (S draws with replacement per replicate).
 
-    The stream depends only on (n_sequences, n_boot, seed), so two prediction sets scored with
-    the same seed see the same resampled sequences (the paired bootstrap relies on it).
+    ``clusters`` [S] (the scene code of each sequence): each replicate instead draws as many scenes
+    as there are, with replacement, and within each drawn scene as many of its sequences as it
+    holds, with replacement. The stream depends only on (n_sequences, n_boot, seed, clusters), so two
+    prediction sets scored alike see the same resampled sequences (the paired bootstrap relies on it).
     """
     rng = np.random.default_rng(seed)
+    members = None
+    if clusters is not None:
+        order = np.argsort(clusters, kind="stable")
+        members = np.split(order, np.flatnonzero(np.diff(clusters[order])) + 1)
     starts = range(0, n_boot, CHUNK)
     for start in tqdm(starts, desc="bootstrap", unit="chunk", leave=False, disable=None):
         rows = min(CHUNK, n_boot - start)
         chunk = np.empty((rows, n_sequences), dtype=np.float32)
         for r in range(rows):
-            chunk[r] = np.bincount(rng.integers(0, n_sequences, size=n_sequences), minlength=n_sequences)
+            if members is None:
+                draw = rng.integers(0, n_sequences, size=n_sequences)
+            else:
+                scenes = rng.integers(0, len(members), size=len(members))
+                draw = np.concatenate([members[c][rng.integers(0, len(members[c]), size=len(members[c]))]
+                                       for c in scenes])
+            chunk[r] = np.bincount(draw, minlength=n_sequences)
         yield chunk
 
 

@@ -40,7 +40,7 @@ from threadpoolctl import threadpool_limits
 from benchmark.constants import NUM_JOINTS
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.metrics import table
-from benchmark.metrics.bootstrap import percentile_interval, replicate_weights, sequence_codes
+from benchmark.metrics.bootstrap import cluster_codes, percentile_interval, replicate_weights, sequence_codes
 from benchmark.metrics.kl import KLTerms
 from benchmark.metrics.table import (
     ECE_BINS,
@@ -73,11 +73,22 @@ class MetricValue:
 
 @dataclass(frozen=True, kw_only=True)
 class WindowLabels:
-    """Ground truth per window: ``col`` [N] in {0,1}, ``joint`` [N, 10] in {0,1}, ``sequence`` [N] ids."""
+    """Ground truth per window: ``col`` [N] in {0,1}, ``joint`` [N, 10] in {0,1}, ``sequence`` [N] ids;
+    ``cluster`` [N] scene ids when the bootstrap resamples scenes (None: sequences)."""
 
     col: np.ndarray
     joint: np.ndarray
     sequence: np.ndarray
+    cluster: np.ndarray | None = None
+
+    def clusters(self, codes: np.ndarray, n_seq: int) -> np.ndarray | None:
+        """[S] scene code per sequence code (None when the bootstrap resamples sequences)."""
+        if self.cluster is None:
+            return None
+        try:
+            return cluster_codes(codes, n_seq, self.cluster)
+        except ValueError as exc:
+            raise BenchmarkError(f"cannot resample scenes: {exc}") from None
 
     def __post_init__(self) -> None:
         n = len(self.col)
@@ -230,12 +241,12 @@ def _curves(y: np.ndarray, p: np.ndarray, pr_curve: tuple[np.ndarray, np.ndarray
 
 
 def _replicate_all(
-    sums: Sequence[_SequenceSums], n_seq: int, *, n_boot: int, seed: int
+    sums: Sequence[_SequenceSums], n_seq: int, *, n_boot: int, seed: int, clusters: np.ndarray | None = None
 ) -> list[dict[str, np.ndarray]]:
     """Every metric's replicates for each prediction set, all from one stream of weights (paired)."""
     chunks: list[list[dict[str, np.ndarray]]] = [[] for _ in sums]
     with threadpool_limits(limits=1, user_api="blas"):
-        for weights in replicate_weights(n_seq, n_boot=n_boot, seed=seed):
+        for weights in replicate_weights(n_seq, n_boot=n_boot, seed=seed, clusters=clusters):
             for out, s in zip(chunks, sums):
                 out.append(s.replicates(weights))
     return [
@@ -252,11 +263,13 @@ def bootstrap_replicates(
     if len(labels.col) == 0:
         raise BenchmarkError("cannot bootstrap an empty prediction set (0 windows)")
     codes, n_seq = sequence_codes(labels.sequence)
-    return _replicate_all([_SequenceSums(labels, preds, codes, n_seq)], n_seq, n_boot=n_boot, seed=seed)[0]
+    return _replicate_all([_SequenceSums(labels, preds, codes, n_seq)], n_seq, n_boot=n_boot, seed=seed,
+                          clusters=labels.clusters(codes, n_seq))[0]
 
 
 def evaluate(labels: WindowLabels, preds: WindowPredictions, *, n_boot: int = 1000, seed: int = 0) -> Scores:
-    """All metrics with 95 % sequence-bootstrap intervals (``n_boot=0``: point estimates only)."""
+    """All metrics with 95 % bootstrap intervals, resampling sequences (or scenes, then sequences, when
+    ``labels.cluster`` is set); ``n_boot=0``: point estimates only."""
     preds.check_against(labels)
     has_kl = preds.kl is not None
     n = len(labels.col)
@@ -272,7 +285,7 @@ def evaluate(labels: WindowLabels, preds: WindowPredictions, *, n_boot: int = 10
     counts["sequences"] = n_seq
     sums = _SequenceSums(labels, preds, codes, n_seq)
     point = sums.point()
-    (reps,) = _replicate_all([sums], n_seq, n_boot=n_boot, seed=seed)
+    (reps,) = _replicate_all([sums], n_seq, n_boot=n_boot, seed=seed, clusters=labels.clusters(codes, n_seq))
     metrics: dict[str, MetricValue | None] = {}
     for name in metric_names(kl=has_kl):
         if point[name] is None:
@@ -316,7 +329,7 @@ def paired_bootstrap(
     for metric in metrics:
         if point_a[metric] is None or point_b[metric] is None:
             raise BenchmarkError(f"metric {metric!r} is undefined on these windows (no positive or no negative window)")
-    reps_a, reps_b = _replicate_all(sums, n_seq, n_boot=n_boot, seed=seed)
+    reps_a, reps_b = _replicate_all(sums, n_seq, n_boot=n_boot, seed=seed, clusters=labels.clusters(codes, n_seq))
     results: dict[str, dict[str, float]] = {}
     for metric in metrics:
         summary = paired_summary(point_a[metric] - point_b[metric], reps_a[metric] - reps_b[metric])

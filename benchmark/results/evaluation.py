@@ -50,6 +50,7 @@ class SubsetInfo:
 class BootstrapInfo:
     replicates: int
     seed: int
+    unit: str
 
 
 @dataclass(kw_only=True)

@@ -6,8 +6,8 @@ split file with the same bootstrap settings resampled the same sequences in ever
 The difference of their stored replicates is then the paired bootstrap that ``compare`` runs
 on their predictions, equal to it up to the float32 storage (~1e-7).
 
-Stored under ``curves["bootstrap"]``: ``{encoding, n_boot, seed, sequences, metrics}``, each
-metric a base64 string of ``n_boot`` little-endian float32 values (NaN = undefined in that
+Stored under ``curves["bootstrap"]``: ``{encoding, n_boot, seed, sequences, metrics}`` and, for a
+scene bootstrap, ``unit: "scene"`` (absent: sequences were resampled); each metric a base64 string of ``n_boot`` little-endian float32 values (NaN = undefined in that
 replicate) — 5.3 kB per metric instead of ~25 kB as a JSON list.
 """
 from __future__ import annotations
@@ -28,9 +28,11 @@ PAIRED_METRICS: tuple[str, ...] = ("col_acc", "f1@4", "f1@10", "kl", "col_auroc"
 CURVE_KEY = "bootstrap"
 ENCODING = "float32-le-base64"
 _FIELDS = frozenset({"encoding", "n_boot", "seed", "sequences", "metrics"})
+#: Optional: what was resampled when it was not sequences alone.
+_OPTIONAL = frozenset({"unit"})
 
 
-def encode(scores: Scores, *, seed: int) -> dict[str, Any] | None:
+def encode(scores: Scores, *, seed: int, unit: str = "sequence") -> dict[str, Any] | None:
     """The ``curves["bootstrap"]`` entry for ``scores`` (None when no replicate was drawn)."""
     if not scores.replicates:
         return None
@@ -41,7 +43,7 @@ def encode(scores: Scores, *, seed: int) -> dict[str, Any] | None:
         if scores.metrics.get(name) is not None
     }
     return {"encoding": ENCODING, "n_boot": n_boot, "seed": seed, "sequences": scores.counts["sequences"],
-            "metrics": metrics}
+            "metrics": metrics, **({"unit": unit} if unit != "sequence" else {})}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -52,6 +54,7 @@ class StoredReplicates:
     seed: int
     sequences: int
     metrics: dict[str, np.ndarray]
+    unit: str = "sequence"
 
 
 def _integer(raw: dict[str, Any], name: str, source: str) -> int:
@@ -67,7 +70,7 @@ def stored_replicates(record: ResultRecord) -> StoredReplicates | None:
     if raw is None:
         return None
     source = record.source
-    if not isinstance(raw, dict) or set(raw) != _FIELDS:
+    if not isinstance(raw, dict) or not _FIELDS <= set(raw) <= _FIELDS | _OPTIONAL:
         keys = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
         raise BenchmarkError(f"{source}: curves.bootstrap must hold {', '.join(sorted(_FIELDS))}; got {keys}")
     if raw["encoding"] != ENCODING:
@@ -86,8 +89,11 @@ def stored_replicates(record: ResultRecord) -> StoredReplicates | None:
             raise BenchmarkError(f"{source}: curves.bootstrap.metrics.{name} holds {len(values)} replicates, "
                                  f"n_boot says {n_boot}")
         metrics[name] = values.astype(np.float64)
+    unit = raw.get("unit", "sequence")
+    if unit not in ("sequence", "scene"):
+        raise BenchmarkError(f"{source}: curves.bootstrap.unit {unit!r} is not one of sequence, scene")
     return StoredReplicates(n_boot=n_boot, seed=_integer(raw, "seed", source),
-                            sequences=_integer(raw, "sequences", source), metrics=metrics)
+                            sequences=_integer(raw, "sequences", source), metrics=metrics, unit=unit)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -107,9 +113,9 @@ def pairing_problem(a: ResultRecord, b: ResultRecord, metric: str) -> str | None
     ra, rb = stored_replicates(a), stored_replicates(b)
     if ra is None or rb is None:
         return "no stored bootstrap replicates"
-    if (ra.n_boot, ra.seed, ra.sequences) != (rb.n_boot, rb.seed, rb.sequences):
-        return (f"different bootstrap (n_boot, seed, sequences): {(ra.n_boot, ra.seed, ra.sequences)} vs "
-                f"{(rb.n_boot, rb.seed, rb.sequences)}")
+    if (ra.n_boot, ra.seed, ra.sequences, ra.unit) != (rb.n_boot, rb.seed, rb.sequences, rb.unit):
+        return (f"different bootstrap (n_boot, seed, sequences, unit): {(ra.n_boot, ra.seed, ra.sequences, ra.unit)} "
+                f"vs {(rb.n_boot, rb.seed, rb.sequences, rb.unit)}")
     if metric not in ra.metrics or metric not in rb.metrics or a.metrics.get(metric) is None \
             or b.metrics.get(metric) is None:
         return f"{metric} undefined or not stored"

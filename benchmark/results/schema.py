@@ -70,8 +70,9 @@ class Seeds:
 
 @dataclass(kw_only=True)
 class Provenance:
-    git_revision: str
-    git_dirty: bool
+    #: None where the package runs from no git checkout (installed from a wheel).
+    git_revision: str | None
+    git_dirty: bool | None
     packages: dict[str, str]
     hardware: dict[str, Any]
     python: str

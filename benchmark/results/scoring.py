@@ -180,14 +180,20 @@ def validate_predictions(
     return ordered.assign(sample_id=ordered["sample_id"].astype(str))
 
 
-def label_arrays(labels: pd.DataFrame) -> WindowLabels:
-    """Label table -> arrays for :func:`benchmark.metrics.evaluate`."""
-    _require_columns(labels, LABEL_COLUMNS, "labels")
+def label_arrays(labels: pd.DataFrame, *, unit: str = "sequence") -> WindowLabels:
+    """Label table -> arrays for :func:`benchmark.metrics.evaluate`; ``unit`` is what the bootstrap
+    resamples (``scene``: the table's ``scene_id``, then sequences within each drawn scene)."""
+    from benchmark.metrics.bootstrap import UNITS
+
+    if unit not in UNITS:
+        raise BenchmarkError(f"bootstrap.unit={unit!r}: must be one of {', '.join(UNITS)}")
+    _require_columns(labels, (*LABEL_COLUMNS, *(("scene_id",) if unit == "scene" else ())), "labels")
     ids = labels["sample_id"].astype(str)
     return WindowLabels(
         col=labels["col"].to_numpy(dtype=np.int64),
         joint=_matrix(labels["joint"], ids, "labels' joint").astype(np.int64),
         sequence=labels["sequence_id"].astype(str).to_numpy(),
+        cluster=labels["scene_id"].astype(str).to_numpy() if unit == "scene" else None,
     )
 
 
@@ -208,6 +214,7 @@ def score(
     kl: KLTerms | None = None,
     n_boot: int = 1000,
     seed: int = 0,
+    unit: str = "sequence",
 ) -> Scores:
     """Validate, align to the labels and compute every metric with bootstrap intervals.
 
@@ -217,8 +224,8 @@ def score(
     """
     _, col_prob, joint_prob = _aligned(predictions, labels, None, None)
     preds = WindowPredictions(col_prob=col_prob, joint_prob=joint_prob, kl=kl)
-    scores = evaluate(label_arrays(labels), preds, n_boot=n_boot, seed=seed)
-    stored = replicates.encode(scores, seed=seed)
+    scores = evaluate(label_arrays(labels, unit=unit), preds, n_boot=n_boot, seed=seed)
+    stored = replicates.encode(scores, seed=seed, unit=unit)
     if stored is None:
         return scores
     return dataclasses.replace(scores, curves={**scores.curves, replicates.CURVE_KEY: stored})
@@ -234,13 +241,15 @@ def paired_bootstrap(
     kl_b: KLTerms | None = None,
     n_boot: int = 1000,
     seed: int = 0,
+    unit: str = "sequence",
 ) -> dict[str, dict[str, float]]:
     """:func:`benchmark.metrics.paired_bootstrap` on prediction tables (each validated and aligned once)."""
     arrays = []
     for frame, kl in ((predictions_a, kl_a), (predictions_b, kl_b)):
         _, col_prob, joint_prob = _aligned(frame, labels, None, None)
         arrays.append(WindowPredictions(col_prob=col_prob, joint_prob=joint_prob, kl=kl))
-    return metrics_paired_bootstrap(label_arrays(labels), *arrays, metrics=metrics, n_boot=n_boot, seed=seed)
+    return metrics_paired_bootstrap(label_arrays(labels, unit=unit), *arrays, metrics=metrics, n_boot=n_boot,
+                                    seed=seed)
 
 
 def write_predictions(folder: Path, predictions: pd.DataFrame, maps: np.ndarray | None = None) -> Path:

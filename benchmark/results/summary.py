@@ -10,7 +10,7 @@ HEADLINE: tuple[str, ...] = ("col_acc", "col_auroc", "f1@4", "kl")
 
 
 def _number(value: float, name: str) -> str:
-    return f"{100 * value:.1f}" if metric_info(name).unit == PERCENT else f"{value:.3f}"
+    return f"{100 * value:.1f}" if metric_info(name).unit == PERCENT else f"{value:.2f}"
 
 
 def metric_line(name: str, metric: MetricValue | None) -> str:

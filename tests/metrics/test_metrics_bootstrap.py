@@ -138,3 +138,40 @@ def test_paired_bootstrap_of_several_metrics_equals_one_at_a_time() -> None:
     for name in names:
         assert together[name] == paired_bootstrap(labels, preds, other, metrics=[name], n_boot=70, seed=3)[name]
     assert paired_bootstrap(labels, preds, other, metrics="col_acc", n_boot=70, seed=3) == {"col_acc": together["col_acc"]}
+
+
+def test_scene_bootstrap_draws_whole_scenes_then_sequences_within_them() -> None:
+    """unit=scene: every replicate's weights come from drawn scenes; a scene not drawn weighs 0 in all
+    its sequences, and each drawn copy of a scene brings as many sequence draws as it has sequences."""
+    from benchmark.metrics.bootstrap import replicate_weights
+
+    clusters = np.array([0, 0, 0, 1, 1, 2])               # 3 scenes holding 3, 2 and 1 sequences
+    for chunk in replicate_weights(6, n_boot=200, seed=3, clusters=clusters):
+        for row in chunk:
+            per_scene = np.array([row[clusters == c].sum() for c in range(3)])
+            sizes = np.array([3, 2, 1])
+            assert np.allclose(per_scene % sizes, 0)      # whole multiples of a scene's size
+            copies = per_scene / sizes
+            assert copies.sum() == 3                       # as many scene draws as scenes
+    sequence_stream = next(replicate_weights(6, n_boot=4, seed=3))
+    assert not np.array_equal(sequence_stream, next(replicate_weights(6, n_boot=4, seed=3, clusters=clusters)))
+
+
+def test_scene_intervals_are_wider_when_scenes_differ() -> None:
+    """Sequences of one scene alike, scenes unlike: resampling sequences as if independent understates
+    the spread that a new set of scenes would show."""
+    from benchmark.metrics import WindowLabels, WindowPredictions, evaluate
+
+    rng = np.random.default_rng(0)
+    scenes, per_scene = 8, 20
+    scene = np.repeat(np.arange(scenes), per_scene)
+    hard = np.repeat(rng.random(scenes) < 0.5, per_scene)            # half the scenes fool the model
+    col = rng.integers(0, 2, size=scene.size)
+    prob = np.where(hard, 1 - col, col) * 0.8 + 0.1
+    joint = np.zeros((scene.size, 10), dtype=np.int64)
+    base = {"col": col, "joint": joint, "sequence": np.array([f"s{i:03d}" for i in range(scene.size)])}
+    preds = WindowPredictions(col_prob=prob, joint_prob=np.full((scene.size, 10), 0.1))
+    by_sequence = evaluate(WindowLabels(**base), preds, n_boot=400, seed=0).metrics["col_acc"]
+    by_scene = evaluate(WindowLabels(**base, cluster=scene.astype(str)), preds, n_boot=400, seed=0).metrics["col_acc"]
+    assert by_scene.value == by_sequence.value
+    assert (by_scene.ci_high - by_scene.ci_low) > 2 * (by_sequence.ci_high - by_sequence.ci_low)

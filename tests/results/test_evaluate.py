@@ -101,3 +101,28 @@ def test_another_image_size_is_refused(capsys, tmp_path: Path) -> None:
     cli_fails(capsys, ["evaluate", str(ROOT_3D_ST), "data=small16", "subset=all", f"paths.data={data}",
                        f"paths.runs={tmp_path}"],
               "was trained at 64x64 px, but dataset 'small16' has 16x16 px images")
+
+
+def test_score_and_compare_follow_the_predictions_dataset(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
+    """Issue 27.3: without data= they started generating synth_small (the default) for synth_tiny's
+    predictions; a data= naming another dataset said "miss 3 of 10 labelled windows"."""
+    out = _evaluate(capsys, str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                    f"paths.runs={tmp_path}")
+    folder = out[-1]
+    main(["score", folder, f"paths.data={tiny_data_root}", "bootstrap.replicates=20"])
+    scored = capsys.readouterr().out
+    assert f"on synth_tiny/all" in scored
+    main(["compare", folder, f"other={folder}", f"paths.data={tiny_data_root}", "bootstrap.replicates=20"])
+    assert "paired bootstrap" in capsys.readouterr().out
+    main(["validate", f"predictions={folder}", f"paths.data={tiny_data_root}"])
+    assert capsys.readouterr().out.startswith("ok: ")
+    cli_fails(capsys, ["score", folder, "data=synth_small", f"paths.data={tiny_data_root}"],
+              f"{folder} holds predictions for dataset 'synth_tiny', not data='synth_small'")
+    assert not (tiny_data_root / "synth_small").exists()
+
+
+def test_score_never_generates_a_dataset(capsys, tmp_path: Path) -> None:
+    shipped = SHIPPED / "copilot_3d_st-root-rgb-map__unseen_scenes.predictions.parquet"
+    cli_fails(capsys, ["score", str(shipped), "split=unseen_scenes", f"paths.data={tmp_path / 'data'}"],
+              f"dataset folder not found: {tmp_path / 'data' / 'synth_small'}", "copilot-bench generate data=synth_small")
+    assert not (tmp_path / "data").exists()

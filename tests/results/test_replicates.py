@@ -91,8 +91,10 @@ def test_paired_difference_is_compares_paired_bootstrap() -> None:
     ("other", "problem"),
     [
         ({"n_boot": 0}, "no stored bootstrap replicates"),
-        ({"seed": 1}, "different bootstrap \\(n_boot, seed, sequences\\): \\(200, 0, \\d+\\) vs \\(200, 1, \\d+\\)"),
-        ({"n_boot": 100}, "different bootstrap \\(n_boot, seed, sequences\\): \\(200, 0, \\d+\\) vs \\(100, 0, \\d+\\)"),
+        ({"seed": 1}, "different bootstrap \\(n_boot, seed, sequences, unit\\): \\(200, 0, \\d+, 'sequence'\\) vs "
+                      "\\(200, 1, \\d+, 'sequence'\\)"),
+        ({"n_boot": 100}, "different bootstrap \\(n_boot, seed, sequences, unit\\): \\(200, 0, \\d+, 'sequence'\\) vs "
+                          "\\(100, 0, \\d+, 'sequence'\\)"),
         ({"split_hash": "9" * 64}, "different split file or labels"),
         ({"kl": None}, "kl undefined or not stored"),
     ],

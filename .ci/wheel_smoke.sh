@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# The package as a user installs it: build the wheel, install it (not editable) into a fresh venv and
+# run the commands from outside the source tree, so nothing is imported from the checkout.
+set -euo pipefail
+repo="$(cd "$(dirname "$0")/.." && pwd)"
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+"$repo/.venv/bin/python" -m pip wheel "$repo" --no-deps --quiet --wheel-dir "$work/dist" 2>/dev/null
+"${PYTHON:-python3.11}" -m venv "$work/venv"
+"$work/venv/bin/python" -m pip install --quiet -c "$repo/${COPILOT_BENCH_CONSTRAINTS:-constraints.txt}" "$work"/dist/*.whl
+cd "$work"
+export MUJOCO_GL="${MUJOCO_GL:-egl}" COPILOT_BENCH_DATA="$work/data"
+cb="$work/venv/bin/copilot-bench"
+"$cb" ls adapters
+"$cb" generate data=synth_tiny workers=2 >/dev/null
+shipped="$repo/leaderboards/synth_small/cpu/results/copilot_3d_st-root-rgb-map.model.pt"
+folder="$("$cb" evaluate "$shipped" data=synth_tiny subset=all bootstrap.replicates=50 paths.runs="$work/runs" | tail -n 1)"
+"$cb" score "$folder" data=synth_tiny subset=all bootstrap.replicates=50 | head -n 2
+"$cb" run model=prior data=synth_tiny protocol=smoke paths.runs="$work/runs" bootstrap.replicates=50 | tail -n 1
+echo "wheel smoke test passed: $(ls "$work"/dist)"
