@@ -9,7 +9,8 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -89,3 +90,40 @@ def sha256_file(path: Path, *, chunk: int = 1 << 20) -> str:
         while block := handle.read(chunk):
             digest.update(block)
     return digest.hexdigest()
+
+
+def _staging_name(root: Path, what: str) -> Path:
+    return root.parent / f".{root.name}.{what}.tmp"
+
+
+@contextmanager
+def staged_folder(root: Path, *, what: str = "staging") -> Iterator[Path]:
+    """Rewrite a whole folder all or nothing: yields a staging copy of ``root`` (hard links where the
+    file system has them; every write here replaces a file, never edits one in place), which replaces
+    ``root`` when the block ends and is deleted when it fails. A staging folder a killed earlier run
+    left (``.<root>.<what>.tmp``, made by this function only) is removed first."""
+    import shutil
+
+    root = Path(root)
+    staging, old = _staging_name(root, what), _staging_name(root, f"{what}-old")
+    for leftover in (staging, old):
+        if leftover.exists():
+            shutil.rmtree(leftover)
+    if root.exists():
+        try:
+            shutil.copytree(root, staging, copy_function=os.link)
+        except OSError:                       # no hard links on this file system
+            shutil.rmtree(staging, ignore_errors=True)
+            shutil.copytree(root, staging)
+    else:
+        staging.mkdir(parents=True)
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    if root.exists():
+        os.rename(root, old)
+    os.rename(staging, root)
+    if old.exists():
+        shutil.rmtree(old)

@@ -229,10 +229,16 @@ def _cmd_tables(cfg) -> None:
     from benchmark.avoid.report import publish_avoidance
     from benchmark.results.tables import build_tables, collect_results, publish_results
 
-    runs, leaderboards = Path(cfg.paths.runs), Path(cfg.paths.leaderboards)
-    publish_results(collect_results([runs]) if runs.exists() else [], leaderboards)  # a fresh clone has no runs/
-    for path in [*build_tables(collect_results([leaderboards]), leaderboards), *publish_avoidance(runs, leaderboards)]:
-        print(path)
+    from benchmark.atomic import staged_folder
+
+    runs = Path(cfg.paths.runs)
+    board = Path(cfg.out) if cfg.out else Path(cfg.paths.leaderboards)
+    new = collect_results([runs]) if runs.exists() else []    # a fresh clone has no runs/
+    with staged_folder(board, what="tables") as staging:       # a failure leaves the board as it was
+        publish_results(new, staging)
+        written = [*build_tables(collect_results([staging]), staging), *publish_avoidance(runs, staging)]
+    for path in written:
+        print(board / path.relative_to(staging))
 
 
 def _cmd_profile(cfg) -> None:

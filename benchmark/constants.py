@@ -1,7 +1,7 @@
 """The task's fixed constants (docs/spec.md §2). Every module imports them from here."""
 from __future__ import annotations
 
-from typing import Final
+from typing import Any, Final
 
 #: Body-mounted camera views, in the dataset's view order; index 0 is the "root" view.
 VIEWS: Final[tuple[str, ...]] = (
@@ -60,8 +60,9 @@ INPUT_FRAMES: Final[tuple[int, ...]] = (0, 5, 11, 17, 23)
 CONTROL_FRAMES: Final[tuple[int, ...]] = (6, 11, 17, 23, 29)
 NUM_FRAMES: Final[int] = len(INPUT_FRAMES)
 
-def _split_configs() -> dict[str, dict[str, str]]:
-    """``benchmark/conf/split/<name>.yaml``: the one record of a split's name, test subset and title."""
+def _split_configs() -> dict[str, dict[str, Any]]:
+    """``benchmark/conf/split/<name>.yaml``: the one record of a split's name, test subset, title, table
+    suffix and the paper's avoidance share (None where the paper reports none)."""
     from importlib import resources
 
     import yaml
@@ -69,7 +70,8 @@ def _split_configs() -> dict[str, dict[str, str]]:
     folder = resources.files("benchmark") / "conf" / "split"
     entries = (yaml.safe_load(p.read_text()) for p in sorted(folder.iterdir(), key=lambda p: p.name)
                if p.name.endswith(".yaml"))
-    return {e["name"]: {"subset": e["subset"], "title": e["title"]} for e in entries}
+    return {e["name"]: {"subset": e["subset"], "title": e["title"], "short": e.get("short", e["name"]),
+                        "paper_avoided": e.get("paper_avoided")} for e in entries}
 
 
 _SPLITS = _split_configs()
@@ -77,6 +79,11 @@ _SPLITS = _split_configs()
 SPLIT_TEST_SUBSET: Final[dict[str, str]] = {name: e["subset"] for name, e in _SPLITS.items()}
 #: Split names -> the paper's column titles.
 SPLIT_TITLE: Final[dict[str, str]] = {name: e["title"] for name, e in _SPLITS.items()}
+#: Split names -> the column suffix in tables (``Col (M&S)``).
+SPLIT_SHORT: Final[dict[str, str]] = {name: e["short"] for name, e in _SPLITS.items()}
+#: Split names -> the share of collisions the paper's controller avoids there (Sec. 5.4), where it says.
+PAPER_AVOIDED: Final[dict[str, float]] = {name: float(e["paper_avoided"]) for name, e in _SPLITS.items()
+                                          if e["paper_avoided"] is not None}
 #: Input modalities an adapter can read.
 MODALITIES: Final[tuple[str, ...]] = ("rgb", "depth")
 SUBSETS: Final[tuple[str, ...]] = ("train", "val", "test_unseen_motions", "test_unseen_scenes")

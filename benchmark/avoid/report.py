@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from benchmark.constants import PAPER_AVOIDED  # noqa: E402
 from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
 from benchmark.atomic import atomic_write_bytes, read_json  # noqa: E402
@@ -33,7 +34,6 @@ BOARD_DIR = "avoidance"
 BOARD_TABLE = "avoidance.md"
 SCHEMA_VERSION = 1
 #: The paper's avoided shares (Sec. 5.4), by the benchmark split they correspond to.
-PAPER_AVOIDED: dict[str, float] = {"unseen_motions": 0.35, "unseen_scenes": 0.29}
 POLICY_STYLE: dict[str, tuple[str, str]] = {"none": ("tab:orange", "original (no assistance)"),
                                             "oracle": ("tab:green", "oracle"),
                                             "model": ("tab:blue", "assisted (model)")}

@@ -21,7 +21,7 @@ shard: null          # "k/n": build only scenes with index % n == k (merge with 
 merge: false
 # Command arguments (used by the command that needs them; null elsewhere).
 sample: null         # show: sample id
-out: null            # export-official / show / figures / predict: output folder
+out: null            # export-official / show / figures / predict: output folder; tables: the board folder (null: paths.leaderboards)
 source: null         # import-official: folder in the authors' layout
 name: null           # import-official: dataset name to create
 predictions: null    # score / validate / compare: a predictions file (a run folder: its predictions.parquet)

@@ -37,6 +37,12 @@ class PlotRow:
     prior: bool
 
 
+
+def _arms(scale: float, value: float, low: float, high: float) -> list[list[float]]:
+    """Error-bar arms of an interval around ``value``: never negative, since a zero-width interval
+    stored in float32 can sit a rounding error inside its float64 point (matplotlib refuses that)."""
+    return [[max(0.0, scale * (value - low))], [max(0.0, scale * (high - value))]]
+
 def stem(metric: str) -> str:
     """File-name part of a metric: ``f1@4`` -> ``f1_4``."""
     return metric.replace("@", "_")
@@ -71,7 +77,7 @@ def _forest(rows: Sequence[PlotRow], metric: str, path: Path) -> Path | None:
             else:
                 color = _FLOOR if row.prior else _POINT
                 lo, hi = value.ci_low, value.ci_high
-                xerr = None if lo is None or hi is None else [[scale * (value.value - lo)], [scale * (hi - value.value)]]
+                xerr = None if lo is None or hi is None else _arms(scale, value.value, lo, hi)
                 ax.errorbar(scale * value.value, y, xerr=xerr, fmt="o", color=color, markersize=5, capsize=3)
             if (split, metric) in row.paper:
                 ax.plot(row.paper[(split, metric)], y, marker="x", color=_PAPER, markersize=7, linestyle="none")
@@ -114,7 +120,7 @@ def _paired(rows: Sequence[PlotRow], reference: PlotRow, split: str, path: Path)
                 continue
             d = paired_difference(row.results[split], base, metric)
             clear = d.ci_low > 0 or d.ci_high < 0
-            ax.errorbar(scale * d.diff, y, xerr=[[scale * (d.diff - d.ci_low)], [scale * (d.ci_high - d.diff)]],
+            ax.errorbar(scale * d.diff, y, xerr=_arms(scale, d.diff, d.ci_low, d.ci_high),
                         fmt="o", color=_POINT if clear else _WEAK, markersize=5, capsize=3)
         better = "higher is better" if info.higher_is_better else "lower is better"
         ax.set(title=info.title, xlabel=f"difference ({'points' if info.unit == PERCENT else info.unit}; {better})")

@@ -28,6 +28,7 @@ from importlib import resources
 from pathlib import Path
 
 from benchmark.atomic import atomic_write_bytes
+from benchmark.constants import SPLIT_SHORT
 from benchmark.errors import BenchmarkError
 from benchmark.results import forest, html, plots
 from benchmark.metrics import PERCENT, metric_info
@@ -40,7 +41,6 @@ PRIOR_NOTE = ("Prior (floor): input-blind; its Col is the majority class, its jo
               "joint set with the best training F1@4/6/10 (docs/metrics.md, Reading F1@N).")
 MISSING = "—"
 UNDEFINED = "n/a"
-SPLIT_SHORT: dict[str, str] = {"unseen_motions": "M", "unseen_scenes": "M&S"}
 #: The paper's model: the reference of the paired-difference pictures.
 REFERENCE_ROW = "copilot_4d_stv_full-all-rgb-map"
 

@@ -83,3 +83,16 @@ def _write(folder: Path, d: dict) -> Path:
     folder.mkdir(parents=True)
     (folder / "result.json").write_text(validate_result(d).to_json())
     return folder / "result.json"
+
+
+def test_an_interval_a_rounding_error_off_its_point_draws():
+    """Issue 27: a zero-width interval in float32 beside its float64 point gave matplotlib a negative
+    arm ('xerr' must not contain negative values) and crashed tables."""
+    import numpy as np
+
+    from benchmark.results.forest import _arms
+
+    point = 0.7
+    stored = float(np.float32(point))          # 0.699999988..., below its float64 point
+    (low,), (high,) = _arms(100.0, point, stored, stored)
+    assert high == 0.0 and 0.0 <= low < 1e-4

@@ -132,3 +132,26 @@ def test_an_artifact_changed_after_evaluation_is_refused(tmp_path):
     with pytest.raises(BenchmarkError, match=r"lists .*predictions.parquet as an artifact, but it is missing"):
         publish_results([folder / "result.json"], boards)
     assert not (boards / "synth-tiny" / "cpu" / "results").exists()
+
+
+def test_tables_out_writes_elsewhere_and_a_failure_leaves_the_board_as_it_was(tmp_path, capsys):
+    """Issues 26.9 and 27.1: tables published results before checking they could share a table (and then
+    stayed blocked), left half-written output and ``.tmp`` files behind, and had no folder of its own."""
+    runs, boards, mine = tmp_path / "runs", tmp_path / "leaderboards", tmp_path / "mine"
+    _run(runs, "copilot_4d_stv_full-all-rgb-map-tiny-seed0")
+    main(["tables", f"paths.runs={runs}", f"paths.leaderboards={boards}", f"out={mine}"])
+    printed = capsys.readouterr().out.splitlines()
+    assert not boards.exists() and (mine / "synth-tiny" / "cpu" / "table1.md").is_file()
+    assert all(line.startswith(str(mine)) for line in printed)
+    before = {p: p.read_bytes() for p in mine.rglob("*") if p.is_file()}
+    _run(runs, "copilot_3d_st-root-rgb-map-tiny-seed0", model="copilot_3d_st", views="root",
+         labels_hash="x" * 64)                                                    # cannot share the table
+    with pytest.raises(SystemExit):
+        main(["tables", f"paths.runs={runs}", f"out={mine}"])
+    assert "disagree on labels_hash" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in mine.rglob("*") if p.is_file()} == before      # untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "runs"]            # nothing left aside
+    (tmp_path / ".mine.tables.tmp").mkdir()                                          # a killed earlier tables
+    shutil.rmtree(runs / "synth-tiny" / "cpu" / "copilot_3d_st-root-rgb-map-tiny-seed0")
+    main(["tables", f"paths.runs={runs}", f"out={mine}"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "runs"]
