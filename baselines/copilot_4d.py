@@ -2,7 +2,13 @@
 from __future__ import annotations
 
 from baselines.common import (
-    ACROSS_TIME, ACROSS_VIEWS, SHIPPED_FILES, SPACE_TIME, SPACE_VIEW, WITHIN_FRAME, TransformerAdapter,
+    ACROSS_TIME,
+    ACROSS_VIEWS,
+    SHIPPED_FILES,
+    SPACE_TIME,
+    SPACE_VIEW,
+    WITHIN_FRAME,
+    TransformerAdapter,
 )
 from benchmark.registry import register_adapter
 

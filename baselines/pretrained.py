@@ -22,8 +22,15 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from baselines.common import (ACROSS_TIME, ACROSS_VIEWS, INPUT_STATS, SPACE_TIME, SPACE_VIEW, WITHIN_FRAME,
-                              TransformerAdapter)
+from baselines.common import (
+    ACROSS_TIME,
+    ACROSS_VIEWS,
+    INPUT_STATS,
+    SPACE_TIME,
+    SPACE_VIEW,
+    WITHIN_FRAME,
+    TransformerAdapter,
+)
 from baselines.time2col import Time2Col
 from benchmark.constants import NUM_FRAMES
 from benchmark.errors import BenchmarkError

@@ -16,8 +16,15 @@ import torch
 from einops import rearrange
 from torch import Tensor, nn
 
-from baselines.common import (CHANNELS, LocalizationHead, check_frames, check_geometry, resolve_size, split_logits,
-                              standardize)
+from baselines.common import (
+    CHANNELS,
+    LocalizationHead,
+    check_frames,
+    check_geometry,
+    resolve_size,
+    split_logits,
+    standardize,
+)
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS
 from benchmark.contract import AdapterOutput, PretrainedFile
 from benchmark.registry import register_adapter

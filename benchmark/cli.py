@@ -20,7 +20,7 @@ from benchmark.validation import GROUPS, check_overrides, check_settings
 OPTIONAL_LAUNCHERS = {"slurm": ("hydra_plugins.hydra_submitit_launcher", "slurm")}
 #: Commands whose first positional argument becomes an override.
 POSITIONAL = {"score": "predictions", "import-official": "source", "ls": "what", "compare": "predictions",
-              "curves": "checkpoint", "evaluate": "checkpoint"}
+              "curves": "checkpoint", "evaluate": "checkpoint", "submit": "bundle"}
 #: Commands that read the dataset a predictions file was made on from the record beside it.
 FOLLOW_PREDICTIONS = ("score", "validate", "compare")
 USAGE = """usage: copilot-bench <command> [key=value ...]
@@ -35,6 +35,7 @@ commands:
   ls               list adapters | datasets | splits | protocols | experiments
   validate         check a config, or a predictions file (predictions=FILE), without running
   evaluate         score a trained model on any dataset: evaluate MODEL data=NAME [subset=test_unseen_scenes|all|...]
+  submit           score a bundle of predictions:  submit BUNDLE (submission.json + <split>.parquet; no code)
   score            re-score saved predictions:     score PREDICTIONS split=... [data=...]
   compare          paired bootstrap of two runs:   compare PREDICTIONS_A other=PREDICTIONS_B split=...
   tables           rebuild leaderboards from result files
@@ -53,6 +54,18 @@ def _require_launcher(name: str) -> None:
     module, extra = OPTIONAL_LAUNCHERS[name]
     if importlib.util.find_spec(module) is None:
         raise BenchmarkError(f"hydra/launcher={name} needs the {extra!r} extra: pip install -e '.[{extra}]'")
+
+
+def _check_experiment(args: Sequence[str]) -> None:
+    """An experiment lists its own models and splits: a ``model=`` or ``split=`` beside it would be
+    dropped silently, so it is refused."""
+    chosen = {a.partition("=")[0]: a.partition("=")[2] for a in args if "=" in a}
+    if chosen.get("experiment", "null") in ("null", ""):
+        return
+    clash = [k for k in ("model", "split") if k in chosen]
+    if clash:
+        raise BenchmarkError(f"experiment={chosen['experiment']} runs the models and splits it lists; "
+                             f"drop {', '.join(f'{k}={chosen[k]}' for k in clash)} (or run without experiment=)")
 
 
 def rewrite_overrides(args: Sequence[str]) -> list[str]:
@@ -190,7 +203,6 @@ def _cmd_import(cfg) -> None:
     from benchmark.data.official import import_official
     from benchmark.data.paths import resolve_data_root
     from benchmark.locking import dataset_lock_file, folder_lock
-
     from benchmark.names import check_name
 
     if not cfg.source or not cfg.name:
@@ -226,10 +238,9 @@ def _cmd_compare(cfg) -> None:
 
 
 def _cmd_tables(cfg) -> None:
+    from benchmark.atomic import staged_folder
     from benchmark.avoid.report import publish_avoidance
     from benchmark.results.tables import build_tables, collect_results, publish_results
-
-    from benchmark.atomic import staged_folder
 
     runs = Path(cfg.paths.runs)
     board = Path(cfg.out) if cfg.out else Path(cfg.paths.leaderboards)
@@ -278,6 +289,7 @@ COMMANDS: dict[str, Callable] = {
     "figures": _lazy("benchmark.eval.figures", "figures_command"),
     "curves": _lazy("benchmark.train.curves", "curves_command"),
     "evaluate": _lazy("benchmark.eval.transfer", "evaluate_command"),
+    "submit": _lazy("benchmark.eval.submission", "submit_command"),
 }
 
 
@@ -310,7 +322,13 @@ def main(argv: Sequence[str] | None = None) -> None:
         if command not in COMMANDS:
             raise unknown_name("command", command, COMMANDS)
         if command in POSITIONAL and rest and "=" not in rest[0] and not rest[0].startswith("-"):
-            rest = [f"{POSITIONAL[command]}={rest[0]}", *rest[1:]]
+            key = POSITIONAL[command]
+            twice = [a for a in rest[1:] if a.partition("=")[0] == key]
+            if twice:
+                raise BenchmarkError(f"{command} got {key} twice: {rest[0]} (the first argument) and {twice[0]}; "
+                                     "give one")
+            rest = [f"{key}={rest[0]}", *rest[1:]]
+        _check_experiment(rest)
         if command in FOLLOW_PREDICTIONS:
             from benchmark.eval.rescore import follow_predictions
 

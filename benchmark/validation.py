@@ -110,6 +110,9 @@ def check_overrides(args: Sequence[str]) -> list[str]:
         if "/" in key:
             raise unknown_name("config group", key, GROUPS)
         prefix, node, missing = _lookup(tree, key)
+        if missing is None and o.is_delete() and not any(key.startswith(f + ".") for f in FREE_FORM):
+            raise BenchmarkError(f"{arg!r}: a setting cannot be deleted (the code's default would run under the "
+                                 f"same name); set it instead, e.g. {key}=<value>")
         if missing is None:
             if o.is_add() and node is not None:  # Hydra appends only where the value is null
                 raise BenchmarkError(f"{arg!r}: {key} is already set; set it without '+': {arg[1:]}")

@@ -45,9 +45,9 @@ def main() -> None:
 
     from hydra import compose, initialize_config_module
 
-    from benchmark.train.losses import collision_loss
     from benchmark.eval.context import build_adapter_for, prepare_data, window_dataset
     from benchmark.eval.evaluate import predict
+    from benchmark.train.losses import collision_loss
 
     overrides = [f"model={args.model}", f"data={args.data}", *([f"model.views={args.views}"] if args.views else [])]
     with initialize_config_module("benchmark.conf", version_base="1.3"):

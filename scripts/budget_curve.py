@@ -97,7 +97,7 @@ def line_label(model_label: str, start: str, recipe: str | None) -> str:
 
 
 def plot(found: list[dict], out: Path) -> None:
-    from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
+    from benchmark.results.plots import plt, save_png  # plots chooses the headless backend first
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 6))
     cpu = cpu_protocol()

@@ -19,7 +19,6 @@ import argparse
 import bisect
 import io
 import itertools
-import json
 import math
 import os
 import time
@@ -156,7 +155,7 @@ def curve(losses: list[float], every: int = 50) -> list[float]:
 
 
 def plot(points: list[float], every: int, path: Path, title: str) -> None:
-    from benchmark.results.plots import plt, save_png   # plots chooses the headless backend first
+    from benchmark.results.plots import plt, save_png  # plots chooses the headless backend first
 
     fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
     ax.plot([every * (i + 0.5) for i in range(len(points))], points)

@@ -202,9 +202,8 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     from hydra import compose, initialize_config_module
 
     from benchmark.eval.context import prepare_data
-    from benchmark.train.runner import run_paths, train_or_reuse
-
     from benchmark.registry import get_adapter_factory
+    from benchmark.train.runner import run_paths, train_or_reuse
 
     check_backbone(variant, getattr(get_adapter_factory(model), "SHIPPED_INIT", None))
     tag = "-".join([model, views or "default", *(k.replace("=", "_") for k in model_keys)]) + f"__{variant}"

@@ -4,8 +4,14 @@ import stat
 
 import pytest
 
-from benchmark.atomic import (atomic_write_bytes, atomic_write_json, read_json, refuse_overwrite, write_once_bytes,
-                             write_once_json)
+from benchmark.atomic import (
+    atomic_write_bytes,
+    atomic_write_json,
+    read_json,
+    refuse_overwrite,
+    write_once_bytes,
+    write_once_json,
+)
 from benchmark.errors import BenchmarkError
 
 

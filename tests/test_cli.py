@@ -5,8 +5,6 @@ from benchmark.errors import BenchmarkError
 from tests.cli_helpers import cli_fails as _fails
 
 
-
-
 def test_help_lists_commands(capsys):
     main(["--help"])
     out = capsys.readouterr().out

@@ -113,9 +113,8 @@ def test_second_generate_is_refused(capsys, tmp_path: Path) -> None:
 
 
 def test_one_process_per_shard(tmp_path: Path) -> None:
-    from tests.data.fake_sim import FakeConfig, fake_simulate
-
     from benchmark.data.generate import generate_dataset
+    from tests.data.fake_sim import FakeConfig, fake_simulate
 
     folder = tmp_path / "fake"
     with held(folder, dataset_lock_file(folder), shared=True), \

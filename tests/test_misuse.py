@@ -11,8 +11,6 @@ from benchmark.cli import main
 from tests.cli_helpers import cli_fails as _fails
 
 
-
-
 @pytest.fixture()
 def data_copy(tmp_path: Path, tiny_data_root: Path) -> Path:
     """A data root with a private copy of synth_tiny, free to damage."""

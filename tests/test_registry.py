@@ -189,9 +189,9 @@ def test_describe_survives_a_broken_plugin(fake_distribution):
     assert rows["broken_ep"]["params"] is None and "cannot load entry point" in rows["broken_ep"]["error"]
     assert rows["fake_ep"]["params"] == 0
     text = registry.format_adapter_table(list(rows.values())).splitlines()
-    line = next(l for l in text if l.startswith("broken_ep"))
+    line = next(row for row in text if row.startswith("broken_ep"))
     assert line.endswith("unavailable")
-    assert any(l.startswith("broken_ep: ") and "cannot load entry point" in l for l in text)
+    assert any(row.startswith("broken_ep: ") and "cannot load entry point" in row for row in text)
 
 
 def test_describe_survives_a_plugin_constructor_that_raises(monkeypatch):

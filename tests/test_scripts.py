@@ -289,7 +289,6 @@ def test_joint_reference_writes_its_record_and_needs_positive_training_windows(t
                                                                                monkeypatch, capsys):
     import json
 
-    import numpy as np
     import pytest
 
     out = tmp_path / "ref.json"

@@ -189,3 +189,28 @@ def test_changed_frames_do_not_reuse_a_training(capsys, tmp_path, tiny_data_root
                        "protocol=smoke", f"paths.data={other}", f"paths.runs={runs}", "bootstrap.replicates=10",
                        "data.generator.fov_deg=80.0"],
               "training in", "was made with other settings", "frames_sha256")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["score", "a.parquet", "predictions=b.parquet"],
+     "score got predictions twice: a.parquet (the first argument) and predictions=b.parquet; give one"),
+    (["run", "experiment=paper_table1", "model=time2col", "split=unseen_scenes"],
+     "experiment=paper_table1 runs the models and splits it lists; drop model=time2col, split=unseen_scenes"),
+    (["validate", "~protocol.loss_weights.col"],
+     "'~protocol.loss_weights.col': a setting cannot be deleted (the code's default would run under the same "
+     "name); set it instead"),
+])
+def test_arguments_that_would_be_dropped_silently_are_refused(args, message, capsys, tmp_path):
+    """26.9: ``score A predictions=B`` ignored A, ``experiment=`` dropped ``model=`` and ``split=``, and a deleted
+    ``loss_weights.col`` trained with the code's default 1.0 under the standard run name."""
+    cli_fails(capsys, [*args, f"paths.runs={tmp_path}"], message)
+
+
+def test_export_refuses_a_folder_that_holds_files(capsys, tmp_path, tiny_data_root):
+    """26.9: ``export-official`` wrote into a non-empty folder and mixed with what was there."""
+    out = tmp_path / "release"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    cli_fails(capsys, ["export-official", "data=synth_tiny", f"paths.data={tiny_data_root}", f"out={out}"],
+              f"export-official out={out} is not an empty folder")
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]

@@ -8,8 +8,6 @@ from benchmark.validation import check_overrides
 from tests.cli_helpers import cli_fails as _fails
 
 
-
-
 @pytest.mark.parametrize("override, message", [
     ("seed=abc", "seed='abc': must be an integer in [0, 4294967295]"),
     ("seed=-1", "seed=-1: must be an integer in [0, 4294967295]"),

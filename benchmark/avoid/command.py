@@ -19,17 +19,21 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from benchmark.atomic import refuse_overwrite, write_once_json
 from benchmark.avoid.controller import check_model_for_avoid
-from benchmark.avoid.experiment import (DEFAULT_DELTA_DEG, DEFAULT_THRESHOLD, AvoidanceResult, check_controls,
-                                        run_avoidance)
+from benchmark.avoid.experiment import (
+    DEFAULT_DELTA_DEG,
+    DEFAULT_THRESHOLD,
+    AvoidanceResult,
+    check_controls,
+    run_avoidance,
+)
 from benchmark.avoid.report import FIGURE_DIR, RESULT_FILE, plot_examples, rate_text, result_payload
 from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
-from benchmark.atomic import refuse_overwrite, write_once_json
 from benchmark.eval.checkpoint import load_model, resolve_checkpoint
 from benchmark.eval.context import adapter_name, prepare_data, split_name
 from benchmark.eval.evaluate import data_provenance, model_provenance, split_provenance
-
 
 #: ``avoid.subset``: the split's test subset, or the shared ``val`` subset (for choosing δ and the threshold).
 AVOID_SUBSETS: tuple[str, ...] = ("test", "val")

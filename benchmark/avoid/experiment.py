@@ -23,8 +23,14 @@ import pandas as pd
 from torch import nn
 from tqdm import tqdm
 
-from benchmark.avoid.controller import (POLICIES, Controller, ModelController, NoController, OracleController,
-                                        check_model_for_avoid)
+from benchmark.avoid.controller import (
+    POLICIES,
+    Controller,
+    ModelController,
+    NoController,
+    OracleController,
+    check_model_for_avoid,
+)
 from benchmark.avoid.replay import ReplayStart, SceneReplay, ViewRenderer, check_replay, parse_sequence_id, synth_config
 from benchmark.constants import HORIZON, WINDOW
 from benchmark.data.format import Dataset

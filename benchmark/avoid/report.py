@@ -16,10 +16,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from benchmark.atomic import atomic_write_bytes, read_json  # noqa: E402
 from benchmark.constants import PAPER_AVOIDED  # noqa: E402
 from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
-from benchmark.atomic import atomic_write_bytes, read_json  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo

@@ -26,6 +26,7 @@ source: null         # import-official: folder in the authors' layout
 name: null           # import-official: dataset name to create
 predictions: null    # score / validate / compare: a predictions file (a run folder: its predictions.parquet)
 other: null          # compare: the second predictions file
+bundle: null         # submit: a submission folder (submission.json + <split>.parquet, docs/metrics.md)
 checkpoint: null     # avoid / predict / figures / evaluate: a run folder or checkpoint file
 subset: null         # evaluate / score / compare / validate: train | val | test_unseen_motions | test_unseen_scenes | all (null: the split's test subset)
 video: null          # predict: a video file or folder

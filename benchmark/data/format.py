@@ -21,11 +21,19 @@ import pandas as pd
 
 from benchmark.atomic import atomic_write_json, read_json
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
-from benchmark.data.integrity import (CHECKED, check_contents, check_label_values, combined_sha256, file_sha256,
-                                      frame_digests, labels_sha256, write_record)
+from benchmark.data.integrity import (
+    CHECKED,
+    check_contents,
+    check_label_values,
+    combined_sha256,
+    file_sha256,
+    frame_digests,
+    labels_sha256,
+    write_record,
+)
 from benchmark.data.stats import whole_statistics
 from benchmark.errors import ID_LIST_LIMIT, BenchmarkError, unknown_name
-from benchmark.sim.record import FurnitureItem, SceneResult, ScenePlan
+from benchmark.sim.record import FurnitureItem, ScenePlan, SceneResult
 
 FORMAT_VERSION = 1
 META_FILE = "dataset.json"

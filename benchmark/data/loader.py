@@ -22,7 +22,6 @@ from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.views import resolve_views
 
 
-
 def gaussian_matrix(n: int, sigma: float) -> np.ndarray:
     """[n, n] matrix whose product blurs one image axis with a truncated (4 sigma) Gaussian."""
     if sigma == 0:

@@ -41,7 +41,7 @@ from benchmark.data.stats import format_statistics
 from benchmark.errors import BenchmarkError
 from benchmark.names import check_name
 from benchmark.sim.label import windows as window_starts
-from benchmark.sim.record import SceneResult, ScenePlan, SequenceRecord, WindowRecord
+from benchmark.sim.record import ScenePlan, SceneResult, SequenceRecord, WindowRecord
 
 RGB_DIR, DEPTH_DIR = "observations", "depth"
 MOTION_FILE = "motion_seq.npz"
@@ -115,8 +115,11 @@ def _write_png(path: Path, image: np.ndarray) -> None:
 
 
 def export_official(dataset: fmt.Dataset, out: Path) -> Path:
-    """Write every sequence of ``dataset`` in the release layout under ``out`` (plus ``bench_*`` extras)."""
+    """Write every sequence of ``dataset`` in the release layout under ``out`` (plus ``bench_*`` extras);
+    ``out`` must be new or empty, so an export never mixes with other files."""
     out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise BenchmarkError(f"export-official out={out} is not an empty folder; choose a new one or empty it")
     for scene_id, plan in sorted(dataset.scene_plans().items()):
         atomic_write_json(out / scene_id / PLAN_FILE, fmt.plan_to_json(plan), indent=1, sort_keys=False)
     rows_of = dataset.windows.groupby("sequence_id", sort=False).indices  # table rows of each sequence

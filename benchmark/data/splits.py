@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from benchmark.constants import SUBSETS
 from benchmark.atomic import atomic_write_bytes
+from benchmark.constants import SUBSETS
 from benchmark.data.format import Dataset, open_dataset
 from benchmark.data.paths import check_not_corpus, load_tier_config, resolve_data_root, tier_names
 from benchmark.errors import BenchmarkError, unknown_name

@@ -17,14 +17,14 @@ from torch import nn
 
 from benchmark.errors import BenchmarkError
 from benchmark.registry import build_from_config
-
-CHECKPOINT_NAME = "model.pt"
+from benchmark.results.runs import CHECKPOINT_NAME
 
 
 def save_model(path: Path, *, adapter: nn.Module, model_cfg: Mapping[str, Any], image_size: int,
                meta: Mapping[str, Any]) -> None:
-    from benchmark.atomic import atomic_write_bytes
     import io
+
+    from benchmark.atomic import atomic_write_bytes
 
     buffer = io.BytesIO()
     torch.save({"model": dict(model_cfg), "image_size": image_size, "meta": dict(meta),

@@ -8,7 +8,6 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -22,17 +21,7 @@ from tqdm.auto import tqdm
 from benchmark.atomic import atomic_write_bytes
 from benchmark.constants import NUM_JOINTS, SPLIT_TEST_SUBSET
 from benchmark.eval.context import DataContext, adapter_name, model_config, split_name, window_loader
-from benchmark.results.schema import RESULT_FILE
-
-
-@dataclass(frozen=True)
-class RunPaths:
-    train_dir: Path
-    eval_dir: Path
-
-    @property
-    def result(self) -> Path:
-        return self.eval_dir / RESULT_FILE
+from benchmark.results.runs import CHECKPOINT_FROM_EVAL, CONFIG_FILE, RunPaths
 
 
 def model_provenance(model: Mapping[str, Any]) -> dict[str, Any]:
@@ -91,9 +80,8 @@ def artifact_hashes(eval_dir: Path) -> dict[str, dict[str, str]]:
     """The predictions and weights behind a result, by path relative to it and sha256."""
     from benchmark.atomic import sha256_file
     from benchmark.results.scoring import PREDICTIONS_FILE
-    from benchmark.eval.checkpoint import CHECKPOINT_NAME
 
-    files = {"predictions": PREDICTIONS_FILE, "model": f"../{CHECKPOINT_NAME}"}
+    files = {"predictions": PREDICTIONS_FILE, "model": CHECKPOINT_FROM_EVAL}
     return {k: {"file": f, "sha256": sha256_file(eval_dir / f)} for k, f in files.items() if (eval_dir / f).is_file()}
 
 
@@ -105,9 +93,8 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
     Maps are streamed into a float16 ``.npy`` memmap (written under a temporary name and
     renamed by the caller's atomic step) so evaluation never holds all maps in memory.
     """
-    from benchmark.contract import call_adapter
+    from benchmark.contract import call_adapter, map_probs
     from benchmark.metrics import KLTerms, kl_terms
-    from benchmark.contract import map_probs
 
     adapter.eval()
     data = loader.dataset
@@ -167,7 +154,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
     write_predictions(eval_dir, predictions)
     if tmp_maps.exists():
         os.replace(tmp_maps, eval_dir / "maps.npy")
-    atomic_write_bytes(eval_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
+    atomic_write_bytes(eval_dir / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True).encode())
     now = time.perf_counter()
     model = model_config(cfg)
     result = {

@@ -18,11 +18,12 @@ import torch
 from torch import nn
 
 from benchmark.constants import FPS, INPUT_FRAMES, JOINTS
-from benchmark.errors import BenchmarkError
-from benchmark.results.scoring import MAPS_FILE, PREDICTIONS_FILE, read_predictions
 from benchmark.draw import blend_heatmap, depth_to_rgb
+from benchmark.errors import BenchmarkError
+from benchmark.results.runs import CONFIG_FILE
+from benchmark.results.scoring import MAPS_FILE, PREDICTIONS_FILE, read_predictions
 
-CONFIG = "config.yaml"
+CONFIG = CONFIG_FILE
 MAX_VIEWS = 3
 TOP_JOINTS = 3
 _PANEL_IN = 1.15  # inches per image

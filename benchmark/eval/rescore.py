@@ -36,7 +36,7 @@ def _labels_and_loader(cfg: DictConfig, *, views: list[str] | None = None):
     return data.labels_frame(), data
 
 
-def _kl_from_maps(data, maps: np.ndarray, order: np.ndarray, chunk: int = 64):
+def kl_from_maps(data, maps: np.ndarray, order: np.ndarray, chunk: int = 64):
     """Per-window KL terms of saved maps against the loader's targets, streamed in chunks.
 
     ``order[i]`` is the row of ``maps`` that belongs to the loader's item ``i``.
@@ -68,7 +68,7 @@ def _read(path: str | Path, *, with_maps: bool = True) -> tuple[Path, pd.DataFra
     return file, predictions, maps
 
 
-def _load(cfg: DictConfig, path: str | Path):
+def load_predictions(cfg: DictConfig, path: str | Path):
     """Read and validate one predictions file (and its maps) against the split's labels."""
     from benchmark.results.scoring import validate_predictions
 
@@ -93,7 +93,9 @@ def _views_of_maps(maps: np.ndarray | None, file: Path) -> list[str] | None:
         return None
     if maps.ndim != 5:
         raise BenchmarkError(f"maps.npy has shape {tuple(maps.shape)}; expected [N, V, T, H, W]")
-    config = file.with_name("config.yaml")
+    from benchmark.results.runs import CONFIG_FILE
+
+    config = file.with_name(CONFIG_FILE)
     own = file.name == PREDICTIONS_FILE and config.is_file()  # another file in a run folder is not that run's
     stored = OmegaConf.select(OmegaConf.load(config), "model.views") if own else None
     if stored is not None:
@@ -122,9 +124,9 @@ def score_command(cfg: DictConfig) -> str:
 
     if not cfg.predictions:
         raise BenchmarkError("score needs a predictions file: score PREDICTIONS split=... [data=...]")
-    path, predictions, maps, labels, data = _load(cfg, cfg.predictions)
-    kl = None if maps is None else _kl_from_maps(data, maps, predictions.index.to_numpy())
-    # _load validated and ordered the predictions: score the arrays without aligning again.
+    path, predictions, maps, labels, data = load_predictions(cfg, cfg.predictions)
+    kl = None if maps is None else kl_from_maps(data, maps, predictions.index.to_numpy())
+    # load_predictions validated and ordered the predictions: score the arrays without aligning again.
     scores = evaluate(label_arrays(labels, unit=bootstrap_unit(cfg)), prediction_arrays(predictions, kl=kl),
                       n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
     where = cfg.subset if cfg.get("subset") is not None else cfg.split.name
@@ -162,7 +164,7 @@ def compare_command(cfg: DictConfig) -> str:
 
 def check_predictions_file(cfg: DictConfig) -> str:
     """``validate PREDICTIONS``: the file (and its maps) against the split's labels."""
-    path, predictions, maps, labels, _ = _load(cfg, cfg.predictions)
+    path, predictions, maps, labels, _ = load_predictions(cfg, cfg.predictions)
     return f"ok: {path} has valid predictions for all {len(labels)} windows" + ("" if maps is None else " and maps")
 
 

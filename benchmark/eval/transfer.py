@@ -131,9 +131,9 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
     A folder holding another evaluation (another checkpoint, dataset, subset or bootstrap) is refused,
     naming what differs; one holding this very evaluation is reused.
     """
+    from benchmark.data.loader import WindowDataset
     from benchmark.eval.checkpoint import load_model, resolve_checkpoint
     from benchmark.eval.evaluate import data_provenance, model_provenance, predict
-    from benchmark.data.loader import WindowDataset
     from benchmark.results.evaluation import load_evaluation, validate_evaluation, write_evaluation
     from benchmark.results.provenance import provenance
     from benchmark.results.scoring import MAPS_FILE, PREDICTIONS_FILE, score, write_predictions

@@ -15,11 +15,12 @@ from pathlib import Path
 
 from matplotlib.lines import Line2D
 
+from benchmark.constants import SPLIT_TITLE
+from benchmark.metrics import PERCENT, metric_info
 from benchmark.results import plots
 from benchmark.results.plots import plt
 from benchmark.results.replicates import PAIRED_METRICS, paired_difference, pairing_problem
-from benchmark.metrics import PERCENT, metric_info
-from benchmark.results.schema import SPLIT_TITLE, SPLITS, ResultRecord
+from benchmark.results.schema import SPLITS, ResultRecord
 
 #: The forest plots, one per metric (file ``forest_<metric with @ as _>.png``).
 FOREST_METRICS: tuple[str, ...] = ("col_acc", "f1@4", "f1@10", "kl", "col_auroc")

@@ -15,7 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 
 from benchmark.atomic import atomic_write_bytes  # noqa: E402
-from benchmark.results.schema import SPLIT_TITLE, SPLITS, ResultRecord  # noqa: E402
+from benchmark.constants import SPLIT_TITLE  # noqa: E402
+from benchmark.results.schema import SPLITS, ResultRecord  # noqa: E402
 
 #: PNG metadata without the matplotlib version, so regenerated files are byte-identical.
 _METADATA = {"Software": None}

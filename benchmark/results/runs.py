@@ -1,20 +1,88 @@
-"""Run folder names: one readable key per model variant (writes go through benchmark.atomic)."""
+"""Run identity, written once: the row key a table groups by, the run folder's name and layout, and the
+names of the files in it. Runner, evaluation, checkpoints, reuse, figures, tables and scripts read
+them from here (writes go through benchmark.atomic).
+
+Layout (one training serves both splits, because their train and val subsets are the same file;
+only the test subset differs)::
+
+    <runs>/<data>/<protocol>/<model-key>[-init<sha8>]-seed<k>/   the training (RunPaths.train_dir)
+        model.pt  train.json  config.yaml  checkpoints/{best,last}.ckpt  logs/  curves.png
+        <split>/                                                  one evaluation (RunPaths.eval_dir)
+            config.yaml  predictions.parquet  maps.npy  result.json (written last)
+"""
 from __future__ import annotations
 
 import hashlib
 import json
 from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
+
+#: The portable checkpoint of a finished training (benchmark.eval.checkpoint).
+CHECKPOINT_NAME = "model.pt"
+#: The checkpoint as a ``result.json`` names it: relative to its evaluation folder, one level below.
+CHECKPOINT_FROM_EVAL = f"../{CHECKPOINT_NAME}"
+#: A training's record; written last, so its presence marks the training finished.
+TRAIN_RECORD = "train.json"
+#: The resolved config beside a training and beside each evaluation.
+CONFIG_FILE = "config.yaml"
+#: Lightning checkpoints: ``best`` (the protocol's monitor) and ``last`` (the latest epoch, for resume).
+CHECKPOINTS_DIR = "checkpoints"
+BEST_CHECKPOINT, LAST_CHECKPOINT = "best", "last"
+
+
+def row_key(name: str, views: str, modality: str, map_on: bool) -> str:
+    """The key of one table row, e.g. ``copilot_4d_stv_full-all-rgb-map`` (``views``: root, all or a+b)."""
+    return f"{name}-{views}-{modality}-{'map' if map_on else 'nomap'}"
+
+
+def views_key(views: str | list[str] | tuple[str, ...]) -> str:
+    return views if isinstance(views, str) else "+".join(views)
 
 
 def model_key(model: Mapping[str, Any], *, size: str) -> str:
-    """A readable folder name for one model variant, e.g. ``copilot_4d_stv_full-all-rgb-map-cpu``."""
-    views = model["views"]
-    views_key = views if isinstance(views, str) else "+".join(views)
-    parts = [str(model.get("name") or model.get("_target_")), views_key, str(model["modality"]),
-             "map" if model["map"] else "nomap", size]
+    """A readable folder name for one model variant: the row key, the size and a digest of the options,
+    e.g. ``copilot_4d_stv_full-all-rgb-map-cpu``."""
+    parts = [row_key(str(model.get("name") or model.get("_target_")), views_key(model["views"]),
+                     str(model["modality"]), bool(model["map"])), size]
     options = dict(model.get("options") or {})
     if options:
         digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:8]
         parts.append(f"opt{digest}")
     return "-".join(parts).replace("/", "_")
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    """One run's folders and the files in them."""
+
+    train_dir: Path
+    eval_dir: Path
+
+    @staticmethod
+    def of(runs: Path, *, data: str, protocol: str, key: str, seed: int, split: str) -> RunPaths:
+        train_dir = Path(runs) / data / protocol / f"{key}-seed{seed}"
+        return RunPaths(train_dir=train_dir, eval_dir=train_dir / split)
+
+    @property
+    def result(self) -> Path:
+        from benchmark.results.schema import RESULT_FILE
+
+        return self.eval_dir / RESULT_FILE
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.train_dir / CHECKPOINT_NAME
+
+    @property
+    def train_record(self) -> Path:
+        return self.train_dir / TRAIN_RECORD
+
+    @property
+    def checkpoints(self) -> Path:
+        return self.train_dir / CHECKPOINTS_DIR
+
+    @property
+    def last_checkpoint(self) -> Path:
+        return self.checkpoints / f"{LAST_CHECKPOINT}.ckpt"

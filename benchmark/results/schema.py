@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmark.atomic import write_once_bytes
-from benchmark.constants import MODALITIES, SPLIT_TEST_SUBSET, SPLIT_TITLE, VIEWS
+from benchmark.constants import MODALITIES, SPLIT_TEST_SUBSET, VIEWS
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.metrics import PERCENT, MetricValue, metric_info, metric_names
 
@@ -42,7 +42,9 @@ class ModelInfo:
     @property
     def views_key(self) -> str:
         """"root", "all" or the listed views joined by "+" (a table row key component)."""
-        return self.views if isinstance(self.views, str) else "+".join(self.views)
+        from benchmark.results.runs import views_key
+
+        return views_key(self.views)
 
 
 @dataclass(kw_only=True)

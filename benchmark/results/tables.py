@@ -28,11 +28,12 @@ from importlib import resources
 from pathlib import Path
 
 from benchmark.atomic import atomic_write_bytes
-from benchmark.constants import SPLIT_SHORT
+from benchmark.constants import SPLIT_SHORT, SPLIT_TITLE
 from benchmark.errors import BenchmarkError
-from benchmark.results import forest, html, plots
 from benchmark.metrics import PERCENT, metric_info
-from benchmark.results.schema import RESULT_FILE, SPLIT_TITLE, SPLITS, ResultRecord, load_result
+from benchmark.results import forest, html, plots
+from benchmark.results.runs import row_key
+from benchmark.results.schema import RESULT_FILE, SPLITS, ResultRecord, load_result
 
 PAPER_REFERENCE = "paper_reference.csv"
 PRIOR_MODEL = "prior"
@@ -57,7 +58,7 @@ class RowKey:
     @property
     def text(self) -> str:
         """File-name-safe key, e.g. ``copilot_4d_stv_full-all-rgb-map``."""
-        return f"{self.model}-{self.views}-{self.modality}-{'map' if self.map else 'nomap'}"
+        return row_key(self.model, self.views, self.modality, self.map)
 
     @staticmethod
     def of(record: ResultRecord) -> RowKey:
@@ -82,6 +83,8 @@ class TableSpec:
     paper: bool = True
     #: An extra preamble line saying what the metrics are.
     note: str = ""
+    #: Metrics whose paired difference against the paper's model (``REFERENCE_ROW``) follows each split's cells.
+    paired: tuple[str, ...] = ()
 
 
 def _key(model: str, views: str, modality: str, map_on: bool) -> RowKey:
@@ -140,6 +143,57 @@ TABLES: tuple[TableSpec, ...] = (
                    "(its P/R/F1 are 0, its maps score the uniform map's KL); same windows and maps as the "
                    "headline metrics (docs/metrics.md). The paper publishes no gated numbers."),
 )
+
+
+#: The metrics of the "other models" table (rows no paper table lists: plug-ins, submissions).
+OTHER_METRICS: tuple[str, ...] = ("col_acc", "col_auroc", "f1@4", "f1@10", "kl")
+OTHER_PAIRED: tuple[str, ...] = ("col_acc", "col_auroc")
+OTHER_NOTE = ("Rows no paper table lists (plug-in adapters, submissions); Package = the distribution and version "
+              "the adapter's code came from (— : none recorded, e.g. a submission). Δ = the paired difference from "
+              f"the paper's model ({REFERENCE_ROW}) on the same windows, with its 95 % paired-bootstrap interval "
+              "(n/a: the two results cannot be paired).")
+
+
+def _package(records: Sequence[ResultRecord]) -> str:
+    code = next((r.settings.get("adapter_code") for r in records if r.settings.get("adapter_code")), None)
+    if not code or not code.get("distribution"):
+        return MISSING
+    return f"{code['distribution']} {code.get('version') or ''}".strip()
+
+
+def other_models_spec(index: dict[tuple[RowKey, str], ResultRecord]) -> TableSpec | None:
+    """The table of every row with a result that no paper table lists (None when there is none)."""
+    listed = {row.key for spec in TABLES for row in spec.rows}
+    keys = sorted({k for k, _ in index if k not in listed and k.model != PRIOR_MODEL}, key=lambda k: k.text)
+    if not keys:
+        return None
+    rows = []
+    for key in keys:
+        records = [index[(key, s)] for s in SPLITS if (key, s) in index]
+        rows.append(Row(key=key, labels=(key.model, key.views, key.modality, "yes" if key.map else "no",
+                                         _package(records), f"{records[0].model.num_parameters:,}")))
+    return TableSpec(name="other_models", caption="Other models", rows=tuple(rows), metrics=OTHER_METRICS,
+                     label_headers=("Model", "Views", "Modality", "Map", "Package", "Params"), paper=False,
+                     note=OTHER_NOTE, paired=OTHER_PAIRED)
+
+
+def _paired_cell(record: ResultRecord | None, reference: ResultRecord | None, metric: str) -> str:
+    from benchmark.results.replicates import paired_difference, pairing_problem
+
+    if record is None or reference is None:
+        return MISSING
+    if pairing_problem(record, reference, metric) is not None:
+        return UNDEFINED
+    d = paired_difference(record, reference, metric)
+    scale, digits = metric_info(metric).scale, _digits(metric)
+    return f"{scale * d.diff:+{digits}} [{scale * d.ci_low:+{digits}}, {scale * d.ci_high:+{digits}}]"
+
+
+def _paired_numbers(record: ResultRecord, reference: ResultRecord, metric: str) -> tuple[float, float, float]:
+    from benchmark.results.replicates import paired_difference
+
+    d, scale = paired_difference(record, reference, metric), metric_info(metric).scale
+    return scale * d.diff, scale * d.ci_low, scale * d.ci_high
 
 
 @cache
@@ -306,12 +360,14 @@ def _lines(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> li
         published: list[str] = []
         for split in SPLITS:
             record = index.get((row.key, split))
-            measured += [_cell(record, m) for m in spec.metrics] + [_wall(record)]
+            reference = next((r for (k, s), r in index.items() if k.text == REFERENCE_ROW and s == split), None)
+            measured += [_cell(record, m) for m in spec.metrics]
+            measured += [_paired_cell(record, reference, m) for m in spec.paired] + [_wall(record)]
             published += [
                 f"{paper[(spec.name, row.key.text, split, m)]:{_digits(m)}}"
                 if (spec.name, row.key.text, split, m) in paper else MISSING
                 for m in spec.metrics
-            ] + [""]
+            ] + [""] * len(spec.paired) + [""]
         lines.append(_Line(labels=labels, source="measured", cells=tuple(measured)))
         if spec.paper and row.key.model != PRIOR_MODEL:
             lines.append(_Line(labels=("",) * width, source="paper", cells=tuple(published)))
@@ -319,7 +375,8 @@ def _lines(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> li
 
 
 def _headers(spec: TableSpec) -> list[str]:
-    titles = [*(metric_info(m).title for m in spec.metrics), "Wall s"]
+    titles = [*(metric_info(m).title for m in spec.metrics), *(f"Δ{metric_info(m).title}" for m in spec.paired),
+              "Wall s"]
     return [*spec.label_headers, "Source", *(f"{t} ({SPLIT_SHORT[s]})" for s in SPLITS for t in titles)]
 
 
@@ -352,17 +409,19 @@ def _markdown(spec: TableSpec, lines: list[_Line], records: list[ResultRecord]) 
 
 
 def _tex_escape(text: str) -> str:
-    for char, repl in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#"), ("—", "--")):
+    for char, repl in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#"), ("—", "--"), ("Δ", r"$\Delta$")):
         text = text.replace(char, repl)
     return text
 
 
 def _latex(spec: TableSpec, lines: list[_Line]) -> str:
     width = len(spec.label_headers) + 1
-    group = len(spec.metrics) + 1
+    group = len(spec.metrics) + len(spec.paired) + 1
     cols = "l" * width + ("|" + "c" * group) * len(SPLITS)
     split_heads = " & ".join(f"\\multicolumn{{{group}}}{{c}}{{{_tex_escape(SPLIT_TITLE[s])}}}" for s in SPLITS)
-    metric_heads = " & ".join([*(metric_info(m).title for m in spec.metrics), "Wall s"] * len(SPLITS))
+    metric_heads = " & ".join(_tex_escape(t) for t in [*(metric_info(m).title for m in spec.metrics),
+                                                        *(f"Δ{metric_info(m).title}" for m in spec.paired),
+                                                        "Wall s"] * len(SPLITS))
     out = [
         f"% {spec.caption} (generated by benchmark.results.tables; do not edit)",
         f"\\begin{{tabular}}{{{cols}}}", "\\toprule",
@@ -400,6 +459,13 @@ def _csv(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> str:
                     "" if wall in (MISSING, UNDEFINED) else wall,
                     record.run_id if record else "",
                 ])
+            reference = next((r for (k, s), r in index.items() if k.text == REFERENCE_ROW and s == split), None)
+            for m in spec.paired:
+                cell = _paired_cell(record, reference, m)
+                nums = ([""] * 3 if cell in (MISSING, UNDEFINED) else
+                        [f"{v:.6g}" for v in _paired_numbers(record, reference, m)])
+                writer.writerow([spec.name, row.key.text, split, f"diff_vs_{REFERENCE_ROW}:{m}", *nums, "", "",
+                                 record.run_id if record else ""])
     return buffer.getvalue()
 
 
@@ -470,7 +536,8 @@ def _facts(records: list[ResultRecord]) -> tuple[tuple[str, str], ...]:
             facts.append((f"split {SPLIT_SHORT[split]} = {SPLIT_TITLE[split]}",
                           f"{chosen[0].split.file}, subset {chosen[0].split.subset}, sha256 {chosen[0].split.sha256}"))
     facts.append(("git revisions of the runs", distinct(
-        [f"{r.provenance.git_revision[:12]}{' (dirty)' if r.provenance.git_dirty else ''}" for r in records])))
+        [f"{(r.provenance.git_revision or 'no git checkout')[:12]}{' (dirty)' if r.provenance.git_dirty else ''}"
+         for r in records])))
     return tuple(facts)
 
 
@@ -506,7 +573,8 @@ def build_tables(result_files: Sequence[Path], out_root: Path) -> list[Path]:
         folder = out_root / dataset / protocol
         unique = sorted(index.values(), key=lambda r: (RowKey.of(r).text, r.split.name))
         page_tables = []
-        for spec in TABLES:
+        other = other_models_spec(index)
+        for spec in (*TABLES, *((other,) if other else ())):
             lines = _lines(spec, index)
             for suffix, text in (("md", _markdown(spec, lines, unique)), ("tex", _latex(spec, lines)), ("csv", _csv(spec, index))):
                 path = folder / f"{spec.name}.{suffix}"

@@ -15,7 +15,7 @@ from benchmark.constants import FLOOR_MARGIN_M, MIN_CONTACTS, NUM_JOINTS, SMPL_T
 from benchmark.sim.body import BODY_GROUP, PARTS, BodyShape, body_mjcf, joint_positions, part_segments, quat_z_to
 from benchmark.sim.cameras import camera_poses, cameras_mjcf
 from benchmark.sim.gl import import_mujoco
-from benchmark.sim.motion import WalkParams, Walker
+from benchmark.sim.motion import Walker, WalkParams
 from benchmark.sim.record import ScenePlan
 from benchmark.sim.render import RGBDRenderer
 from benchmark.sim.scenes import scene_mjcf

@@ -22,7 +22,7 @@ from benchmark.sim.cameras import visible_pixels
 from benchmark.sim.config import SynthConfig
 from benchmark.sim.label import windows
 from benchmark.sim.motion import WalkParams, sample_walk
-from benchmark.sim.record import SceneResult, ScenePlan, SequenceRecord, WindowRecord
+from benchmark.sim.record import ScenePlan, SceneResult, SequenceRecord, WindowRecord
 from benchmark.sim.rollout import Rollout, SceneSim
 from benchmark.sim.scenes import BLOCKS_FLOOR_BELOW_M, footprint, random_plan
 

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from benchmark.results.runs import TRAIN_RECORD
+
 #: Columns drawn, one panel each: (title, [(column, legend)]).
 PANELS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ("loss", (("train/loss_epoch", "train"), ("val/loss", "val"))),
@@ -137,7 +139,7 @@ def training_folder(path: Path) -> Path:
     from benchmark.errors import BenchmarkError
 
     for candidate in (path, path.parent, path.parent.parent):
-        if (candidate / LOG_DIR).is_dir() or (candidate / "train.json").is_file():
+        if (candidate / LOG_DIR).is_dir() or (candidate / TRAIN_RECORD).is_file():
             return candidate
     raise BenchmarkError(f"{path} is not a training folder: expected {LOG_DIR}/ or train.json in it or above it")
 

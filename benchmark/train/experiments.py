@@ -53,7 +53,6 @@ def run_command(cfg: DictConfig) -> Iterator[Path]:
         yield run(cfg)
         return
     from hydra import compose
-
     from hydra.core.hydra_config import HydraConfig
 
     base = carried_overrides(list(HydraConfig.get().overrides.task))

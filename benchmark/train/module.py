@@ -5,10 +5,9 @@ registered adapter trains here unchanged.
 """
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Collection, Mapping
 from typing import Any
-
-import hashlib
 
 import lightning as L
 import numpy as np

@@ -54,7 +54,9 @@ def _refuse(what: str, folder: Path, diffs: list[str]) -> BenchmarkError:
 
 
 def _stored_config(folder: Path) -> DictConfig | None:
-    path = folder / "config.yaml"
+    from benchmark.results.runs import CONFIG_FILE
+
+    path = folder / CONFIG_FILE
     return OmegaConf.load(path) if path.is_file() else None  # type: ignore[return-value]
 
 

@@ -1,14 +1,6 @@
 """`copilot-bench run`: train (or reuse a finished training), evaluate on the split's test set,
-and write a run folder with provenance. Evaluation itself is ``benchmark.eval``; this module is
-the orchestration above both.
-
-Layout (one training serves both splits, because their train and val subsets are the same
-file; only the test subset differs)::
-
-    <runs>/<data>/<protocol>/<model-key>-seed<k>/      the training
-        model.pt  train.json  checkpoints/  logs/
-        <split>/                                        one evaluation = the run folder
-            config.yaml  predictions.parquet  maps.npy  result.json (written last)
+and write a run folder with provenance (its layout: ``benchmark.results.runs``). Evaluation itself
+is ``benchmark.eval``; this module is the orchestration above both.
 """
 from __future__ import annotations
 
@@ -24,12 +16,18 @@ from omegaconf import DictConfig, OmegaConf
 
 from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json
 from benchmark.errors import BenchmarkError
-from benchmark.eval.context import (DataContext, adapter_name, build_adapter_for, model_config, prepare_data,
-                                    split_name, window_dataset, window_loader)
-from benchmark.eval.evaluate import RunPaths, evaluate_to_folder
-from benchmark.results.runs import model_key
-
-TRAIN_RECORD = "train.json"
+from benchmark.eval.context import (
+    DataContext,
+    adapter_name,
+    build_adapter_for,
+    model_config,
+    prepare_data,
+    split_name,
+    window_dataset,
+    window_loader,
+)
+from benchmark.eval.evaluate import evaluate_to_folder
+from benchmark.results.runs import BEST_CHECKPOINT, CHECKPOINTS_DIR, CONFIG_FILE, LAST_CHECKPOINT, RunPaths, model_key
 
 
 def is_rank_zero() -> bool:
@@ -43,8 +41,8 @@ def run_paths(cfg: DictConfig) -> RunPaths:
     model = model_config(cfg)
     init = init_for(cfg, model)  # a training from pretrained weights is named after the file's sha256
     key = model_key(model, size=model["size"]) + (f"-{init.key}" if init else "")
-    train_dir = Path(cfg.paths.runs) / cfg.data.name / cfg.protocol.name / f"{key}-seed{cfg.seed}"
-    return RunPaths(train_dir=train_dir, eval_dir=train_dir / split_name(cfg))
+    return RunPaths.of(Path(cfg.paths.runs), data=str(cfg.data.name), protocol=str(cfg.protocol.name), key=key,
+                       seed=int(cfg.seed), split=split_name(cfg))
 
 
 def run(cfg: DictConfig) -> Path:
@@ -101,20 +99,20 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
     """Reuse a finished training made with these settings, resume an interrupted one (``resume=true``)
     or train. Only a Lightning checkpoint makes a training interrupted: a folder a failed set-up left
     (``config.yaml``, empty logs) is started over."""
-    from benchmark.eval.checkpoint import CHECKPOINT_NAME, load_model
+    from benchmark.eval.checkpoint import load_model
     from benchmark.train.resume import read_resume_state
     from benchmark.train.reuse import check_training_reusable
 
-    record_path = paths.train_dir / TRAIN_RECORD
+    record_path = paths.train_record
     identity = _identity(cfg, context)
-    last = paths.train_dir / "checkpoints" / "last.ckpt"
+    last = paths.last_checkpoint
     if not is_rank_zero():  # a DDP worker joins the training that rank 0 set up
         return _train(cfg, paths, context, identity, resume_from=last if (cfg.resume and last.exists()) else None)
     if record_path.exists():
         record = read_json(record_path, what="training record")
         check_training_reusable(paths.train_dir, record.get("identity", {}), identity, what="training in")
         print(f"finished training found, reusing it: {paths.train_dir}")
-        adapter, _ = load_model(paths.train_dir / CHECKPOINT_NAME, trusted_target=model_config(cfg).get("_target_"))
+        adapter, _ = load_model(paths.checkpoint, trusted_target=model_config(cfg).get("_target_"))
         return adapter, record
     if last.exists():
         state = read_resume_state(last)
@@ -131,7 +129,7 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
 
 
 #: What a training attempt that ended before its first checkpoint may leave, besides config.yaml (rewritten).
-ATTEMPT_LEFTOVERS = ("checkpoints", "logs", "curves.png")
+ATTEMPT_LEFTOVERS = (CHECKPOINTS_DIR, "logs", "curves.png")
 
 
 def _clear_failed_attempt(train_dir: Path) -> None:
@@ -162,7 +160,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         logging.getLogger(name).setLevel(logging.WARNING)
     warnings.filterwarnings("ignore", message=r".*(LeafSpec|log_every_n_steps|does not have many workers).*")
 
-    from benchmark.eval.checkpoint import CHECKPOINT_NAME, save_model
+    from benchmark.eval.checkpoint import save_model
     from benchmark.train.module import CollisionModule
     from benchmark.train.pretrained import init_for, load_init
     from benchmark.train.resume import ResumeState, resumed_epochs
@@ -174,7 +172,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     init_record, loaded = (None, frozenset()) if init is None else load_init(adapter, init, verbose=is_rank_zero())
     if is_rank_zero():
         paths.train_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(paths.train_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True).encode())
+        atomic_write_bytes(paths.train_dir / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True).encode())
     started = time.perf_counter()
     record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": int(cfg.seed),
                               "protocol": cfg.protocol.name, "init": init_record}
@@ -195,12 +193,12 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         monitor = dict(proto.get("monitor") or {"metric": "val/loss", "mode": "min"})
         train_loader = window_loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
         val_loader = window_loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
-        checkpoint = ModelCheckpoint(dirpath=paths.train_dir / "checkpoints", filename="best",
+        checkpoint = ModelCheckpoint(dirpath=paths.checkpoints, filename=BEST_CHECKPOINT,
                                      monitor=monitor["metric"], mode=monitor["mode"])
         # Lightning's save_last writes last.ckpt only when the monitored metric improved, so after a
         # non-improving epoch "last" would be an older epoch and a resume would redo epochs. A second,
         # unmonitored checkpoint keeps the latest epoch as last.ckpt.
-        latest = ModelCheckpoint(dirpath=paths.train_dir / "checkpoints", filename="last", monitor=None,
+        latest = ModelCheckpoint(dirpath=paths.checkpoints, filename=LAST_CHECKPOINT, monitor=None,
                                  save_top_k=1, enable_version_counter=False)
         resume_state = ResumeState(train_loader.generator, identity, resumed_epochs(resume_from))
         trainer = L.Trainer(
@@ -216,7 +214,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
                     weights_only=True)
         if not is_rank_zero():
             return adapter, record
-        best = checkpoint.best_model_path or str(paths.train_dir / "checkpoints" / "last.ckpt")
+        best = checkpoint.best_model_path or str(paths.last_checkpoint)
         from benchmark.eval.checkpoint import read_checkpoint
 
         state = read_checkpoint(Path(best))
@@ -233,9 +231,9 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         draw_curves(epochs, paths.train_dir / "curves.png", title=paths.train_dir.name)
     record["train_wall_s"] = round(time.perf_counter() - started, 2)
     record["num_parameters"] = sum(p.numel() for p in adapter.parameters())
-    save_model(paths.train_dir / CHECKPOINT_NAME, adapter=adapter, model_cfg=model,
+    save_model(paths.checkpoint, adapter=adapter, model_cfg=model,
                image_size=int(cfg.protocol.image_size), meta={"identity": dict(identity), "seed": int(cfg.seed)})
-    atomic_write_json(paths.train_dir / TRAIN_RECORD, record)  # last: marks the training finished
+    atomic_write_json(paths.train_record, record)  # last: marks the training finished
     adapter.eval()
     return adapter, record
 

@@ -11,8 +11,14 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from benchmark.avoid.controller import (ModelController, NoController, OracleController, check_model_for_avoid,
-                                        heatmap_turn_sign, turn_sign)
+from benchmark.avoid.controller import (
+    ModelController,
+    NoController,
+    OracleController,
+    check_model_for_avoid,
+    heatmap_turn_sign,
+    turn_sign,
+)
 from benchmark.avoid.experiment import SequenceOutcome, drive, run_avoidance, summarize
 from benchmark.avoid.replay import SceneReplay, ViewRenderer, check_replay, parse_sequence_id, synth_config
 from benchmark.constants import HORIZON, WINDOW
@@ -338,8 +344,8 @@ def test_run_avoidance_errors(tiny):
 # ----------------------------------------------------------------------------- command and outputs
 
 def _checkpoint(folder: Path, *, map: bool = True) -> Path:
-    from benchmark.registry import build_adapter
     from benchmark.eval.checkpoint import save_model
+    from benchmark.registry import build_adapter
 
     torch.manual_seed(0)
     adapter = build_adapter("copilot_3d_st", views="root", map=map, image_size=IMAGE, size="tiny")

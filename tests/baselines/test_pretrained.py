@@ -17,9 +17,9 @@ from omegaconf import OmegaConf
 
 from baselines.common import SPACE_VIEW, TransformerAdapter, standardize
 from baselines.pretrained import STAGE_SOURCES, map_timesformer
+from benchmark.cli import main
 from benchmark.constants import NUM_FRAMES
 from benchmark.contract import validate_output
-from benchmark.cli import main
 from benchmark.errors import BenchmarkError
 from benchmark.registry import build_adapter, register_adapter
 from benchmark.train.pretrained import resolve_init

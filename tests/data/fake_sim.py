@@ -14,7 +14,7 @@ from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
 from benchmark.data.format import DEPTH_SCALE, depth_to_mm
 from benchmark.sim.cameras import visible_pixels
 from benchmark.sim.label import windows
-from benchmark.sim.record import FurnitureItem, SceneResult, ScenePlan, SequenceRecord, WindowRecord
+from benchmark.sim.record import FurnitureItem, ScenePlan, SceneResult, SequenceRecord, WindowRecord
 
 
 @dataclass(kw_only=True)

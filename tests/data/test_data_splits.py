@@ -8,11 +8,19 @@ from pathlib import Path
 import pytest
 
 from benchmark.constants import SUBSETS
+from benchmark.data import splits
 from benchmark.data.format import Dataset, open_dataset
 from benchmark.data.generate import generate_dataset
-from benchmark.data import splits
-from benchmark.data.splits import (Split, check_split_matches, find_split, load_split, make_split, read_split,
-                                   split_for_dataset, write_split)
+from benchmark.data.splits import (
+    Split,
+    check_split_matches,
+    find_split,
+    load_split,
+    make_split,
+    read_split,
+    split_for_dataset,
+    write_split,
+)
 from benchmark.errors import BenchmarkError
 from benchmark.results.schema import load_result
 from benchmark.sim.config import SIM_VERSION

@@ -9,8 +9,8 @@ import pytest
 from omegaconf import OmegaConf
 
 from benchmark.errors import BenchmarkError
-from benchmark.metrics import PERCENT, Metric, Statistic, evaluate, metric_info, metric_names, paired_bootstrap, table
 from benchmark.eval import rescore
+from benchmark.metrics import PERCENT, Metric, Statistic, evaluate, metric_info, metric_names, paired_bootstrap, table
 from benchmark.results import tables
 from benchmark.results.schema import validate_result
 from benchmark.results.scoring import write_predictions

@@ -111,7 +111,7 @@ def test_score_and_compare_follow_the_predictions_dataset(capsys, tiny_data_root
     folder = out[-1]
     main(["score", folder, f"paths.data={tiny_data_root}", "bootstrap.replicates=20"])
     scored = capsys.readouterr().out
-    assert f"on synth_tiny/all" in scored
+    assert "on synth_tiny/all" in scored
     main(["compare", folder, f"other={folder}", f"paths.data={tiny_data_root}", "bootstrap.replicates=20"])
     assert "paired bootstrap" in capsys.readouterr().out
     main(["validate", f"predictions={folder}", f"paths.data={tiny_data_root}"])

@@ -17,9 +17,9 @@ from PIL import Image
 from baselines.common import ACROSS_VIEWS, SPACE_TIME, SPACE_VIEW, TOKENS, WITHIN_FRAME, Attention
 from benchmark.contract import AdapterOutput, AttentionStage, attention_stages
 from benchmark.errors import BenchmarkError
-from benchmark.registry import build_adapter
 from benchmark.eval.figures import choose_samples, figures_command, make_figures, resolve_run_folder
 from benchmark.eval.rollout import rollout, rollout_maps
+from benchmark.registry import build_adapter
 
 IMAGE = 32
 
@@ -177,9 +177,9 @@ def _run_folder(root: Path, fake, *, name: str = "copilot_4d_stv_full", views: s
                 subset: str = "train") -> Path:
     """A training folder + evaluation folder as the runner writes them, from an untrained tiny model."""
     from benchmark.data.loader import WindowDataset
-    from benchmark.results.scoring import write_predictions
     from benchmark.eval.checkpoint import save_model
     from benchmark.eval.evaluate import predict
+    from benchmark.results.scoring import write_predictions
 
     dataset, split = fake
     torch.manual_seed(0)

@@ -4,12 +4,11 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
-from tests.results.result_factory import result_dict
-from tests.results.test_replicates import _kl, _predictions, _record
-
 from benchmark.results.forest import FOREST_METRICS, PlotRow, stem, write_comparisons
 from benchmark.results.schema import validate_result
 from benchmark.results.tables import REFERENCE_ROW, build_tables
+from tests.results.result_factory import result_dict
+from tests.results.test_replicates import _kl, _predictions, _record
 
 SPLIT = "unseen_motions"
 

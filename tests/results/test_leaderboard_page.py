@@ -9,9 +9,9 @@ import shutil
 from pathlib import Path
 
 import pytest
-from tests.results.result_factory import result_dict
 
 from benchmark.results.tables import TABLES, build_tables, collect_results
+from tests.results.result_factory import result_dict
 
 ROOT = Path(__file__).parents[2]
 BOARD = ROOT / "leaderboards"

@@ -7,10 +7,10 @@ import struct
 from pathlib import Path
 
 import pytest
-from tests.results.browser import Browser, find_chromium
-from tests.results.result_factory import result_dict
 
 from benchmark.results.tables import build_tables
+from tests.results.browser import Browser, find_chromium
+from tests.results.result_factory import result_dict
 
 CHROMIUM = find_chromium()
 pytestmark = pytest.mark.skipif(

@@ -8,7 +8,6 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
-from tests.results.result_factory import result_dict
 
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import kl_terms
@@ -21,6 +20,7 @@ from benchmark.results.replicates import (
 )
 from benchmark.results.schema import ResultRecord, validate_result
 from benchmark.results.scoring import paired_bootstrap, score
+from tests.results.result_factory import result_dict
 
 N = 600
 

@@ -10,9 +10,9 @@ import torch
 from omegaconf import OmegaConf
 
 from benchmark.errors import BenchmarkError
-from benchmark.metrics import MetricValue
 from benchmark.eval import rescore
 from benchmark.eval.rescore import COMPARE_METRICS, compare_command, format_metric, score_command
+from benchmark.metrics import MetricValue
 from benchmark.results.scoring import paired_bootstrap, score, write_predictions
 from tests.results.test_result_scoring import labels, maps, predictions
 

@@ -3,10 +3,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tests.results.result_factory import result_dict
-
 from benchmark.results.plots import write_plots
 from benchmark.results.schema import validate_result
+from tests.results.result_factory import result_dict
 
 
 def test_writes_pngs_per_split(tmp_path: Path) -> None:

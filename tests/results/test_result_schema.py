@@ -5,11 +5,11 @@ import json
 from pathlib import Path
 
 import pytest
-from tests.results.result_factory import result_dict
 
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import MetricValue
 from benchmark.results.schema import ResultRecord, load_result, validate_result, write_result
+from tests.results.result_factory import result_dict
 
 
 def test_round_trip(tmp_path: Path) -> None:

@@ -5,11 +5,11 @@ import json
 from pathlib import Path
 
 import pytest
-from tests.results.paper_tex import parse_paper_tables
-from tests.results.result_factory import result_dict
 
 from benchmark.errors import BenchmarkError
 from benchmark.results.tables import TABLES, build_tables, collect_results, paper_reference, publish_result
+from tests.results.paper_tex import parse_paper_tables
+from tests.results.result_factory import result_dict
 
 
 def test_paper_reference_matches_the_paper_tables() -> None:

@@ -2,9 +2,9 @@ import json
 
 import pytest
 
+from benchmark.atomic import atomic_write_json, read_json, write_once_json
 from benchmark.errors import BenchmarkError
 from benchmark.results.provenance import provenance
-from benchmark.atomic import atomic_write_json, read_json, write_once_json
 from benchmark.results.runs import model_key
 
 

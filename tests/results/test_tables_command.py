@@ -5,13 +5,13 @@ import json
 import shutil
 
 import pytest
-from tests.results.result_factory import result_dict
 
 from benchmark.avoid.report import SCHEMA_VERSION as AVOIDANCE_SCHEMA
 from benchmark.avoid.report import publish_avoidance
 from benchmark.cli import main
 from benchmark.errors import BenchmarkError
 from benchmark.results.tables import publish_results
+from tests.results.result_factory import result_dict
 
 
 def test_tables_publish_runs_and_rebuild_byte_for_byte(tmp_path, capsys):
@@ -155,3 +155,25 @@ def test_tables_out_writes_elsewhere_and_a_failure_leaves_the_board_as_it_was(tm
     shutil.rmtree(runs / "synth-tiny" / "cpu" / "copilot_3d_st-root-rgb-map-tiny-seed0")
     main(["tables", f"paths.runs={runs}", f"out={mine}"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "runs"]
+
+
+def test_a_plugin_row_gets_the_other_models_table_with_its_package_and_paired_difference(tmp_path, capsys):
+    """Issue 27.1: a trained plug-in showed as "—" everywhere but the forest plots."""
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    ref = _run(runs, "copilot_4d_stv_full-all-rgb-map-tiny-seed0")
+    plug = _run(runs, "meancolor-root-rgb-map-tiny-seed0", model="meancolor", views="root", value=0.6)
+    for folder in (ref, plug):
+        record = json.loads((folder / "result.json").read_text())
+        record["settings"] = {"adapter_code": {"adapter": record["model"]["name"], "module": "cb_meancolor",
+                                               "distribution": "cb-meancolor", "version": "1.2",
+                                               "source_sha256": "0" * 64}}
+        (folder / "result.json").write_text(json.dumps(record))
+    main(["tables", f"paths.runs={runs}", f"paths.leaderboards={boards}"])
+    folder = boards / "synth-tiny" / "cpu"
+    md = (folder / "other_models.md").read_text()
+    assert "## Other models" in md and "| meancolor | root | rgb | yes | cb-meancolor 1.2 | 1,234 | measured |" in md
+    assert "ΔCol (M)" in md and "n/a" in md          # the factory results store no replicates: cannot be paired
+    assert "\\Delta" in (folder / "other_models.tex").read_text()
+    assert "diff_vs_copilot_4d_stv_full-all-rgb-map:col_acc" in (folder / "other_models.csv").read_text()
+    assert "Other models" in (boards / "index.html").read_text()
+    assert "meancolor" not in (folder / "table1.md").read_text()

@@ -7,8 +7,8 @@ import torch
 from benchmark.cli import main
 from benchmark.contract import AdapterOutput
 from benchmark.errors import BenchmarkError
-from benchmark.registry import build_adapter
 from benchmark.eval.checkpoint import load_model, save_model
+from benchmark.registry import build_adapter
 from benchmark.train.module import CollisionModule, check_optim_names
 from tests.cli_helpers import cli_fails as _fails
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 import pytest
 import torch
 
-from benchmark.errors import BenchmarkError
-from benchmark.train.experiments import entry_overrides
 from benchmark.contract import map_log_probs, map_probs
+from benchmark.errors import BenchmarkError
 from benchmark.eval.context import adapter_name
 from benchmark.eval.evaluate import model_provenance
+from benchmark.train.experiments import entry_overrides
 
 
 def test_experiment_entry_overrides_and_errors():

@@ -170,11 +170,11 @@ def test_score_rescoring_matches_the_run(finished, capsys, tiny_data_root):
           "protocol=smoke", f"paths.data={tiny_data_root}", "bootstrap.replicates=50"])
     out = capsys.readouterr().out
     result = json.loads((folder / "result.json").read_text())
-    line = next(l for l in out.splitlines() if l.startswith("col_acc"))
+    line = next(row for row in out.splitlines() if row.startswith("col_acc"))
     assert f"{result['metrics']['col_acc']['value']:.4f}" in line
-    kl_line = next(l for l in out.splitlines() if l.startswith("kl "))
+    kl_line = next(row for row in out.splitlines() if row.startswith("kl "))
     assert f"{result['metrics']['kl']['value']:.4f}" in kl_line
-    gated_line = next(l for l in out.splitlines() if l.startswith("gated_kl "))  # the uniform terms of both paths
+    gated_line = next(row for row in out.splitlines() if row.startswith("gated_kl "))  # the uniform terms of both paths
     assert f"{result['metrics']['gated_kl']['value']:.4f}" in gated_line
 
 

@@ -12,8 +12,8 @@ from omegaconf import OmegaConf
 
 from benchmark.constants import JOINTS, NUM_JOINTS
 from benchmark.errors import BenchmarkError
-from benchmark.registry import build_adapter
 from benchmark.eval.checkpoint import save_model
+from benchmark.registry import build_adapter
 from benchmark.video.predict import OVERLAY_SIZE, model_input, predict_command, predict_videos
 from benchmark.video.reader import open_video, resampled_frames
 
