@@ -127,3 +127,36 @@ def staged_folder(root: Path, *, what: str = "staging") -> Iterator[Path]:
     os.rename(staging, root)
     if old.exists():
         shutil.rmtree(old)
+
+
+def _size(n: int) -> str:
+    return f"{n / 1e9:.2f} GB" if n >= 1e9 else f"{n / 1e6:.1f} MB"
+
+
+def reserved_memmap(path: Path, *, dtype: Any, shape: tuple[int, ...]) -> Any:
+    """``numpy.lib.format.open_memmap(path, "w+")`` with its whole file allocated first. Writing through a
+    memmap into a sparse file on a full disk kills the process with SIGBUS and prints nothing; allocating
+    up front turns that into one line naming the folder and the bytes needed (the file is removed)."""
+    import errno
+    import shutil
+
+    import numpy as np
+
+    path = Path(path)
+    mm = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
+    size = path.stat().st_size
+    try:
+        fd = os.open(path, os.O_RDWR)
+        try:
+            os.posix_fallocate(fd, 0, size)
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        del mm
+        path.unlink(missing_ok=True)
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+            raise
+        free = shutil.disk_usage(path.parent).free
+        raise BenchmarkError(f"out of space in {path.parent}: {path.name} needs {_size(size)}, {_size(free)} free; "
+                             "free some space or point the command elsewhere") from None
+    return mm

@@ -214,3 +214,28 @@ def test_export_refuses_a_folder_that_holds_files(capsys, tmp_path, tiny_data_ro
     cli_fails(capsys, ["export-official", "data=synth_tiny", f"paths.data={tiny_data_root}", f"out={out}"],
               f"export-official out={out} is not an empty folder")
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_a_full_disk_is_one_line_not_a_sigbus(capsys, tmp_path, tiny_data_root, monkeypatch):
+    """26.8: memmap writes of maps (evaluation) and frames (dataset assembly) on a full disk died with SIGBUS,
+    printing nothing and leaving ``.tmp`` files. The file is now allocated up front (here the allocation is
+    told the disk is full, as posix_fallocate says it)."""
+    import errno
+
+    def full(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "posix_fallocate", full)
+    def last_line_fails(args: list[str], fragment: str) -> None:
+        with pytest.raises(SystemExit) as exc:
+            main(args)
+        assert exc.value.code == 2
+        last = capsys.readouterr().err.strip().splitlines()[-1]     # after the progress bar
+        assert last.startswith("copilot-bench: error: out of space in ") and fragment in last, last
+
+    out = tmp_path / "eval"
+    last_line_fails(["evaluate", str(SHIPPED), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                     f"out={out}"], f"{out}: .maps.npy.tmp needs ")
+    assert not any(p.name.endswith(".tmp") for p in out.rglob("*"))
+    last_line_fails(["generate", "data=synth_tiny", f"paths.data={tmp_path / 'data'}", "workers=1"],
+                    f"{tmp_path / 'data' / 'synth_tiny'}: ")

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmark.atomic import atomic_write_json, read_json
+from benchmark.atomic import atomic_write_json, read_json, reserved_memmap
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
 from benchmark.data.integrity import (
     CHECKED,
@@ -194,7 +194,7 @@ def assemble(out_dir: Path, scene_dirs: list[Path], *, name: str, generator: dic
         total = sum(p.shape[0] for p in parts)
         trailing = next((p.shape[1:] for p in parts if p.shape[0]), parts[0].shape[1:])
         tmp = target(f"{arr_name}.npy")
-        mm = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=(total, *trailing))
+        mm = reserved_memmap(tmp, dtype=dtype, shape=(total, *trailing))
         at = 0
         for p in parts:
             if p.shape[0]:

@@ -18,7 +18,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
-from benchmark.atomic import atomic_write_bytes
+from benchmark.atomic import atomic_write_bytes, reserved_memmap
 from benchmark.constants import NUM_JOINTS, SPLIT_TEST_SUBSET
 from benchmark.eval.context import DataContext, adapter_name, model_config, split_name, window_loader
 from benchmark.results.runs import CHECKPOINT_FROM_EVAL, CONFIG_FILE, RunPaths
@@ -122,7 +122,7 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
             kl_uniform[offset:offset + b] = terms.uniform
             if maps_path is not None:
                 if maps is None:
-                    maps = np.lib.format.open_memmap(maps_path, mode="w+", dtype=np.float16, shape=(n, *prob.shape[1:]))
+                    maps = reserved_memmap(maps_path, dtype=np.float16, shape=(n, *prob.shape[1:]))
                 # torch's float16 cast gives numpy's bits for every non-NaN float32 (checked exhaustively,
                 # docs/protocol.md) at a fraction of the time: numpy's is slow on subnormal probabilities.
                 maps[offset:offset + b] = probs.half().numpy()
