@@ -59,7 +59,7 @@ def test_ls_unknown_listing(capsys):
 def test_validate_config_without_running(capsys, tmp_path):
     main(["validate", "model=time2col", "split=unseen_motions", f"paths.runs={tmp_path}"])
     out = capsys.readouterr().out
-    assert out.startswith("ok: model time2col") and "synth_small" in out
+    assert out.startswith("ok: model time2col") and "data synth_scenes, split file synth_scenes.sim2.v2.json" in out
     assert not any(tmp_path.iterdir())  # validating runs nothing and writes nothing
 
 

@@ -53,8 +53,10 @@ def synth_config(meta: dict) -> SynthConfig:
     """The generator config stored in a dataset's metadata (imported datasets have none)."""
     generator = meta.get("generator")
     if not isinstance(generator, dict) or "seed" not in generator:
+        from benchmark.data.paths import benchmark_tiers
+
         raise BenchmarkError(f"dataset {meta.get('name')!r} has no copilot-synth generator config; "
-                             "avoid replays simulator datasets only (valid: synth_tiny, synth_small, synth_full)")
+                             f"avoid replays simulator datasets only (valid: {', '.join(benchmark_tiers())})")
     return SynthConfig.from_dict(generator)
 
 

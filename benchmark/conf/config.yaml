@@ -2,7 +2,7 @@
 # Groups: data/ (dataset tiers), model/ (adapters), split/, protocol/, trainer/, experiment/.
 defaults:
   - paths: default
-  - data: synth_small
+  - data: synth_scenes
   - model: copilot_4d_stv_full
   - split: unseen_scenes
   - protocol: cpu

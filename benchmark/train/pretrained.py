@@ -6,8 +6,9 @@ missing or unusable file fails at once; the folder name carries the file's sha25
 ``pretrained`` says where a trainable adapter without ``model.init`` starts: ``false``, from its
 own random initialisation; ``true`` (``paper``), from its standard public file (``INIT_FILE``) in
 ``paths.pretrained``; ``shipped`` (``cpu``), from the weights the adapter ships
-(``SHIPPED_INIT``, the simulator-pretrained backbone of baselines/backbone.py), or from random
-weights where it ships none.
+(``SHIPPED_INIT``, the simulator-pretrained backbone of baselines/backbone.py; a tier may ship its
+own, pretrained on its training scenes: :func:`tier_variant`), or from random weights where it
+ships none.
 """
 from __future__ import annotations
 
@@ -50,8 +51,23 @@ def file_sha256(path: Path) -> str:
     return _sha256(path.resolve(), stat.st_size, stat.st_mtime_ns)
 
 
-def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_dir: str | Path) -> InitFile | None:
-    """The file a training of ``model`` (a model config with its size filled in) starts from, or None."""
+def tier_variant(shipped: Path, tier: str | None) -> Path:
+    """The backbone a tier ships for itself, pretrained on that tier's ``train`` subset only: the shipped
+    file's name with ``_<tier>`` before its size suffix (``timesformer_jointst_simdepth_synth_scenes_cpu.pyth``
+    beside ``timesformer_jointst_simdepth_cpu.pyth``, which synth_small's training subset made and every
+    other tier uses)."""
+    if tier:
+        stem, sep, size = shipped.stem.rpartition("_")
+        own = shipped.with_name(f"{stem}_{tier}{sep}{size}{shipped.suffix}")
+        if own.is_file():
+            return own
+    return shipped
+
+
+def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_dir: str | Path,
+                 tier: str | None = None) -> InitFile | None:
+    """The file a training of ``model`` (a model config with its size filled in) on dataset ``tier``
+    starts from, or None."""
     from benchmark.registry import factory_for
 
     factory, label = factory_for(model)
@@ -75,7 +91,7 @@ def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_d
         shipped = getattr(factory, "SHIPPED_INIT", None)
         if shipped is None:
             return None
-        path = Path(shipped)
+        path = tier_variant(Path(shipped), tier)
         if not path.is_file():
             raise BenchmarkError(
                 f"protocol {protocol.name!r} starts {label} from the weights it ships, {path}, which is missing "
@@ -100,7 +116,7 @@ def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_d
 
 def init_for(cfg: DictConfig, model: Mapping[str, Any]) -> InitFile | None:
     """``resolve_init`` with the protocol and ``paths.pretrained`` of a composed config."""
-    return resolve_init(model, cfg.protocol, pretrained_dir=cfg.paths.pretrained)
+    return resolve_init(model, cfg.protocol, pretrained_dir=cfg.paths.pretrained, tier=str(cfg.data.name))
 
 
 def load_init(adapter: Any, init: InitFile, *, verbose: bool) -> tuple[dict[str, Any], frozenset[str]]:

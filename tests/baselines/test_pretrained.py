@@ -539,3 +539,19 @@ def test_a_run_from_pretrained_weights_logs_and_records_them(tmp_path, capsys, t
     assert record["path"] == str(path) and record["sha256"] == sha and record["loaded"] == 18
     assert "model.blocks.1.attn.qkv.weight" in record["unused"]
     assert json.loads(result.read_text())["training"]["init"]["sha256"] == sha
+
+
+def test_a_tier_starts_from_the_backbone_it_ships(tmp_path):
+    """Issue 25: a tier's transformers start from a backbone pretrained on that tier's training scenes
+    where it ships one (synth_scenes' joint backbone), else from the one synth_small's training made."""
+    from baselines.common import SHIPPED_FILES
+    from benchmark.train.pretrained import tier_variant
+
+    joint = SHIPPED_FILES["joint"]
+    own = tier_variant(joint, "synth_scenes")
+    assert own.name == "timesformer_jointst_simdepth_synth_scenes_cpu.pyth" and own.is_file()
+    assert tier_variant(joint, "synth_small") == joint and tier_variant(joint, "synth_tiny") == joint
+    assert tier_variant(joint, None) == joint
+    shipped = OmegaConf.create({"name": "cpu", "pretrained": "shipped"})
+    init = resolve_init(model_cfg("copilot_4d_stv_full", size="cpu"), shipped, pretrained_dir=tmp_path, tier="synth_scenes")
+    assert init is not None and init.path.name == own.name and init.shipped

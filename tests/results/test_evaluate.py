@@ -123,6 +123,6 @@ def test_score_and_compare_follow_the_predictions_dataset(capsys, tiny_data_root
 
 def test_score_never_generates_a_dataset(capsys, tmp_path: Path) -> None:
     shipped = SHIPPED / "copilot_3d_st-root-rgb-map__unseen_scenes.predictions.parquet"
-    cli_fails(capsys, ["score", str(shipped), "split=unseen_scenes", f"paths.data={tmp_path / 'data'}"],
+    cli_fails(capsys, ["score", str(shipped), "data=synth_small", "split=unseen_scenes", f"paths.data={tmp_path / 'data'}"],
               f"dataset folder not found: {tmp_path / 'data' / 'synth_small'}", "copilot-bench generate data=synth_small")
     assert not (tmp_path / "data").exists()
