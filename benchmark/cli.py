@@ -83,6 +83,8 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
             out.append(arg)
             continue
         names = option_names(key)
+        if len(value) >= 2 and value[0] == value[-1] and value[0] in "'\"":   # Hydra's quoting, not the name
+            value = value[1:-1]
         choices = value.split(",") if "," in value else [value]
         if key == "model":
             from benchmark.registry import list_adapters

@@ -220,6 +220,16 @@ def views(v: Any) -> str | None:
     return None
 
 
+def shard(v: Any) -> str | None:
+    """``generate shard=k/n`` (0 <= k < n) or null."""
+    if v in (None, "", "null"):
+        return None
+    k, sep, n = str(v).partition("/")
+    if sep and k.isdigit() and n.isdigit() and int(n) >= 1 and int(k) < int(n):
+        return None
+    return "must be k/n with 0 <= k < n and n >= 1 (e.g. shard=0/4), or null"
+
+
 def milestones(v: Any) -> str | None:
     if isinstance(v, (list, tuple)) and all(_is_int(m) and m >= 1 for m in v) and list(v) == sorted(set(v)):
         return None
@@ -257,7 +267,7 @@ def optional(check: Check) -> Check:
 SETTINGS: dict[str, Check] = {
     "seed": integer(0, MAX_SEED),
     "resume": boolean, "merge": boolean,
-    "workers": integer(1),
+    "workers": integer(1), "shard": shard,
     "samples": integer(1),
     "stride_frames": integer(1, none=True),
     "bootstrap.replicates": integer(0), "bootstrap.seed": integer(0, MAX_SEED),
@@ -325,6 +335,10 @@ def check_settings(cfg: DictConfig, command: str) -> None:
         problem = check(value)
         if problem:
             raise BenchmarkError(f"{key}={value!r}: {problem}")
+    if cfg.get("avoid") is not None:       # the avoid section's own checks, for validate and every command
+        from benchmark.avoid.command import AvoidSettings
+
+        AvoidSettings.from_config(cfg.avoid)
 
 
 _ABSENT = object()

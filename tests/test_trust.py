@@ -239,3 +239,32 @@ def test_a_full_disk_is_one_line_not_a_sigbus(capsys, tmp_path, tiny_data_root, 
     assert not any(p.name.endswith(".tmp") for p in out.rglob("*"))
     last_line_fails(["generate", "data=synth_tiny", f"paths.data={tmp_path / 'data'}", "workers=1"],
                     f"{tmp_path / 'data' / 'synth_tiny'}: ")
+
+
+@pytest.mark.parametrize("override, message", [
+    ("avoid.threshold=1.5", "threshold"), ("avoid.max_sequences=0", "avoid.max_sequences must be >= 1 or null"),
+    ("avoid.subset=tset", "unknown avoid.subset 'tset'"), ("shard=3/2", "shard='3/2': must be k/n with 0 <= k < n"),
+])
+def test_validate_refuses_what_the_commands_would(override, message, capsys, tmp_path):
+    """26.9: ``validate`` accepted ``avoid.*`` and ``shard`` values the commands later refused."""
+    cli_fails(capsys, ["validate", "model=time2col", override, f"paths.runs={tmp_path}"], message)
+
+
+def test_a_quoted_group_value_is_read_as_its_name(capsys, tmp_path):
+    """26.9: ``data='my data ü'`` was refused with "did you mean 'my data ü'"."""
+    err = cli_fails(capsys, ["validate", "data='synth_tny'", f"paths.runs={tmp_path}"], "unknown dataset 'synth_tny'")
+    assert "'synth_tiny'" in err
+    main(["validate", "model=time2col", "data='synth_tiny'", f"paths.runs={tmp_path}"])
+    assert "data synth_tiny" in capsys.readouterr().out
+
+
+def test_compare_names_the_bad_file(capsys, tmp_path, tiny_data_root):
+    """26.9: ``compare`` did not say which of its two files was bad."""
+    out = tmp_path / "eval"
+    main(["evaluate", str(SHIPPED), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}", f"out={out}",
+          "bootstrap.replicates=10"])
+    capsys.readouterr()
+    bad = tmp_path / "bad.parquet"
+    pd.read_parquet(out / "predictions.parquet").iloc[1:].to_parquet(bad)       # one window dropped
+    cli_fails(capsys, ["compare", str(out), f"other={bad}", "data=synth_tiny", "subset=all",
+                       f"paths.data={tiny_data_root}", "bootstrap.replicates=10"], f"{bad}: ")

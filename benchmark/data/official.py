@@ -257,6 +257,10 @@ def _read_motion(d: Path) -> dict[str, np.ndarray]:
             raise _refuse(MOTION_FILE, f"{k} is {raw[k].dtype} {list(raw[k].shape)}, expected numbers of shape "
                                        f"[L, {', '.join(map(str, shape[1:]))}] "
                                        f"(L steps; trans {list(raw['trans'].shape)})")
+        bad = ~np.isfinite(motion[k]).reshape(n, -1).all(axis=1)
+        if bad.any():   # a NaN joint would place the body nowhere and pass as a sequence without collisions
+            raise _refuse(MOTION_FILE, f"{k} holds NaN or infinite values at {int(bad.sum())} of {n} steps "
+                                       f"(first: step {int(np.flatnonzero(bad)[0])})")
     if "fps" in raw:
         fps = _numbers(raw["fps"])
         if fps is None or fps.size != 1 or float(fps.ravel()[0]) != FPS:
@@ -717,7 +721,8 @@ def import_official(src: Path, out_dir: Path, *, name: str, image_size: int, pro
         for j, seq in enumerate(seqs):
             part = parts / f"{i:05d}_{j:06d}"
             log_path = part.with_suffix(".json")
-            if not log_path.exists():
+            # A refused sequence is read again on every run: its source may have been fixed since.
+            if not log_path.exists() or read_json(log_path, what="import log")["refused"] is not None:
                 plan = plan or _read_plan(src / scene)
                 log = _import_one(src / scene / seq, part, scene, ids[(scene, seq)], image_size, plan)
                 atomic_write_json(log_path, log, indent=None, sort_keys=True)

@@ -149,8 +149,15 @@ def compare_command(cfg: DictConfig) -> str:
         given = "" if not (cfg.predictions or cfg.other) else f" (got only {cfg.predictions or cfg.other})"
         raise BenchmarkError(f"compare needs two prediction files{given}: compare PREDICTIONS_A other=PREDICTIONS_B "
                              "split=...")
+    from benchmark.results.scoring import validate_predictions
+
     (path_a, a, _), (path_b, b, _) = (_read(p, with_maps=False) for p in (cfg.predictions, cfg.other))
     labels, _ = _labels_and_loader(cfg)
+    for path, frame in ((path_a, a), (path_b, b)):   # each checked on its own, so an error names its file
+        try:
+            validate_predictions(frame, labels)
+        except BenchmarkError as exc:
+            raise BenchmarkError(f"{path}: {exc}") from None
     results = paired_bootstrap(labels, a, b, metrics=COMPARE_METRICS, unit=bootstrap_unit(cfg),
                                n_boot=int(cfg.bootstrap.replicates),
                                seed=int(cfg.bootstrap.seed))

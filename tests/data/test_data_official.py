@@ -335,6 +335,9 @@ CASES: list[tuple[str, Callable[[Path], None], str]] = [
      r"motion_seq.npz: trans is float64 \[70, 2\], expected numbers of shape \[L, 3\] \(L steps; trans \[70, 2\]\)"),
     ("joints-shape", lambda s: _edit_motion(s, joints=np.zeros((70, 24, 3))),
      r"motion_seq.npz: joints is float64 \[70, 24, 3\], expected numbers of shape \[L, 22, 3\]"),
+    ("joints-nan", lambda s: _edit_motion(s, joints=np.where(np.arange(70)[:, None, None] == 40, np.nan,
+                                                              np.zeros((70, 22, 3)))),
+     r"motion_seq.npz: joints holds NaN or infinite values at 1 of 70 steps \(first: step 40\)"),   # issue 26.9
     ("fps-60", lambda s: _edit_motion(s, fps=60),
      r"motion_seq.npz: fps 60; the benchmark's windows are 30 steps at 30 fps"),
 ]
@@ -590,3 +593,19 @@ def test_export_ends_a_sequence_at_its_collision(tmp_path: Path) -> None:
     assert (hit["num_steps"] == hit["collision_step"] + 11).all()
     got = back.sequences.set_index("sequence_id").loc[hit["sequence_id"]]
     assert (got["num_steps"].to_numpy() == hit["collision_step"].to_numpy() + 1).all()
+
+
+def test_a_fixed_source_is_read_again_on_resume(small: Path, tmp_path: Path) -> None:
+    """Issue 26.9: a failed import kept its refusals after the source was fixed (stale parts/*.json)."""
+    seq = small / SCENE_A / SEQ_A
+    backup = (seq / "motion_seq.npz").read_bytes()
+    (seq / "motion_seq.npz").write_bytes(b"junk")
+    other = small / SCENE_B / OTHER
+    other_backup = (other / "motion_seq.npz").read_bytes()
+    (other / "motion_seq.npz").write_bytes(b"junk")          # every sequence refused: the import fails
+    with pytest.raises(BenchmarkError, match="nothing to import"):
+        import_official(small, tmp_path / "out", name="x", image_size=16, progress=False)
+    (seq / "motion_seq.npz").write_bytes(backup)
+    (other / "motion_seq.npz").write_bytes(other_backup)
+    summary = import_official(small, tmp_path / "out", name="x", image_size=16, progress=False)
+    assert summary.refused == [] and summary.read == summary.sequences
