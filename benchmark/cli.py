@@ -47,6 +47,41 @@ commands:
 """
 
 
+#: The settings each command reads (``<command> --help`` lists them; every other key is ignored by it).
+COMMAND_KEYS: dict[str, tuple[str, ...]] = {
+    "run": ("model=<adapter>", "split=unseen_motions|unseen_scenes", "data=<tier>", "protocol=cpu|paper|smoke|...",
+            "seed", "resume", "experiment=paper_table1|paper_table2", "workers", "trainer.*", "bootstrap.*",
+            "paths.data", "paths.runs"),
+    "evaluate": ("MODEL (a run folder or <row>.model.pt)", "data=<dataset>", "subset=<subset>|all", "out=DIR",
+                 "bootstrap.*", "protocol.eval_batch_size", "paths.data", "paths.runs"),
+    "submit": ("BUNDLE (submission.json + <split>.parquet)", "bootstrap.*", "paths.data", "paths.runs"),
+    "generate": ("data=<tier>", "workers", "shard=k/n", "merge=true", "paths.data"),
+    "verify": ("data=<tier>", "paths.data"),
+    "show": ("data=<tier>", "sample=<sample_id>", "out=DIR", "paths.data"),
+    "export-official": ("data=<tier>", "out=DIR", "paths.data"),
+    "import-official": ("DIR", "name=NAME", "protocol.image_size", "paths.data"),
+    "ls": ("adapters|datasets|splits|protocols|experiments", "paths.data"),
+    "validate": ("predictions=FILE", "model=...", "data=...", "split=...", "protocol=...", "subset=..."),
+    "score": ("PREDICTIONS", "split=...", "subset=...", "data=... (read from the predictions' record when absent)",
+              "out=FILE", "bootstrap.*", "paths.data"),
+    "compare": ("PREDICTIONS_A", "other=PREDICTIONS_B", "split=...", "subset=...", "data=...", "bootstrap.*"),
+    "tables": ("out=DIR (default: paths.leaderboards)", "paths.runs", "paths.leaderboards"),
+    "profile": ("model=<adapter>", "size=cpu|paper|tiny", "profile.batch_size", "profile.steps", "profile.device"),
+    "avoid": ("checkpoint=RUN", "model=<adapter>", "split=...", "data=<tier>", "avoid.*", "bootstrap.*", "out=DIR"),
+    "predict": ("checkpoint=RUN", "video=FILE_OR_DIR", "out=DIR", "stride_frames"),
+    "figures": ("checkpoint=RUN", "other=RUN", "out=DIR", "samples", "split=..."),
+    "curves": ("RUN", "other=RUN", "out=FILE"),
+}
+
+
+def command_help(command: str) -> str:
+    """``copilot-bench <command> --help``: its line of the usage, the settings it reads and where the rest is."""
+    line = next((entry for entry in USAGE.splitlines() if entry.strip().startswith(f"{command} ")), command)
+    keys = "\n".join(f"  {k}" for k in COMMAND_KEYS.get(command, ()))
+    return (f"usage: copilot-bench {line.strip()}\n\nsettings it reads (key=value; every config key: "
+            f"copilot-bench {command} --cfg job):\n{keys}\n")
+
+
 def _require_launcher(name: str) -> None:
     """A launcher from an optional extra: name the extra instead of Hydra's missing-config error."""
     import importlib.util
@@ -323,6 +358,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     try:
         if command not in COMMANDS:
             raise unknown_name("command", command, COMMANDS)
+        if any(a in ("-h", "--help") for a in rest):
+            print(command_help(command))
+            return
         if command in POSITIONAL and rest and "=" not in rest[0] and not rest[0].startswith("-"):
             key = POSITIONAL[command]
             twice = [a for a in rest[1:] if a.partition("=")[0] == key]

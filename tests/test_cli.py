@@ -1,6 +1,6 @@
 import pytest
 
-from benchmark.cli import _parse_shard, main
+from benchmark.cli import COMMAND_KEYS, COMMANDS, _parse_shard, main
 from benchmark.errors import BenchmarkError
 from tests.cli_helpers import cli_fails as _fails
 
@@ -49,7 +49,9 @@ def test_ls_adapters_and_protocols(capsys):
     for name in ("copilot_4d_stv_full", "copilot_4d_stv_div", "copilot_3d_st", "time2col", "prior"):
         assert name in out
     main(["ls", "protocols"])
-    assert capsys.readouterr().out.split() == ["cpu", "paper", "paper_scratch", "smoke"]
+    lines = capsys.readouterr().out.splitlines()       # one line each, with what it is (issue 27.5)
+    assert [line.split()[0] for line in lines] == ["cpu", "paper", "paper_scratch", "smoke"]
+    assert lines[0].endswith("(the default)") and "Seconds on a laptop" in lines[3]
 
 
 def test_ls_unknown_listing(capsys):
@@ -76,10 +78,15 @@ def test_profile_prints_a_row(capsys):
 
 def test_ls_experiments_and_datasets(capsys, tmp_path):
     main(["ls", "experiments"])
-    assert capsys.readouterr().out.split() == ["paper_table1", "paper_table2"]
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == ["paper_table1", "paper_table2"] and "Table 1" in lines[0]
     main(["ls", "datasets", f"paths.data={tmp_path}"])
     out = capsys.readouterr().out
     assert "synth_small" in out and "not generated" in out
+    assert "160 scenes x 16 walks, seed 19, split v2; 5.1 GB, 8 min 39 s" in out and "(the default)" in out
+    main(["ls", "splits"])
+    out = capsys.readouterr().out
+    assert "unknown split tier" not in out and "synth_probe    no split (corpus: true" in out
 
 
 def test_experiment_entry_with_unknown_key_is_rejected():
@@ -129,3 +136,13 @@ def test_run_that_yields_no_folder_is_one_line_error(capsys, monkeypatch):
     monkeypatch.setattr(experiments, "run_command", lambda cfg: iter(()))
     _fails(capsys, ["run", "experiment=paper_table1"], "experiment 'paper_table1' ran nothing: it lists",
            "splits ['unseen_motions', 'unseen_scenes']; it needs at least one of each")
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_command_has_its_own_help(command, capsys):
+    """Issue 27.5: every ``<command> --help`` printed the same 145-line config dump."""
+    main([command, "--help"])
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: copilot-bench {command} ") and "settings it reads" in out
+    assert command in COMMAND_KEYS and all(f"  {k}\n" in out for k in COMMAND_KEYS[command])
+    assert len(out.splitlines()) < 20

@@ -27,6 +27,12 @@ TIERS = {"synth_tiny": (7, 8, 2), "synth_small": (11, 40, 60), "synth_full": (13
 #: Tier -> its keys beyond the base's: no split (a pretraining corpus, the probe tier), a split version.
 TIER_EXTRAS: dict[str, dict[str, Any]] = {"synth_pretrain": {"corpus": True}, "synth_probe": {"corpus": True},
                                           "synth_scenes": {"split_version": 2}}
+#: Tier -> the generation size and time its YAML records as measured.
+EXPECTED = {"synth_scenes": "5.1 GB, 8 min 39 s at 2 workers on a 2-core AMD EPYC",
+            "synth_small": "4.8 GB, 12 min 54 s at 2 workers on a 2-core AMD EPYC (5 min 45 s on a 2-core Intel Xeon)",
+            "synth_tiny": "33 MB, 14 s on a busy 2-core AMD EPYC",
+            "synth_pretrain": "2.8 GB, 6 min 49 s at 2 workers on a 2-core AMD EPYC",
+            "synth_probe": "1.0 GB, 2 min 57 s at 1 worker on a busy 2-core AMD EPYC"}
 #: Model -> views before the base (everything else was the same in every model YAML).
 MODELS = {"copilot_3d_st": "all", "copilot_4d_stv_div": "all", "copilot_4d_stv_full": "all", "prior": "all",
           "time2col": "root"}
@@ -44,7 +50,7 @@ def test_tier_composes_to_its_values_before_the_base(tier: str) -> None:
     seed, scenes, per_scene = TIERS[tier]
     expected = {"name": tier, "kind": "synth", "generator": {
         "name": tier, "seed": seed, "num_scenes": scenes, "sequences_per_scene": per_scene, **SHARED_GENERATOR},
-        **TIER_EXTRAS.get(tier, {})}
+        **({"expected": EXPECTED[tier]} if tier in EXPECTED else {}), **TIER_EXTRAS.get(tier, {})}
     assert _ordered(compose_option("data", tier)) == _ordered(expected)
 
 

@@ -197,8 +197,10 @@ def _merge(out_dir: Path, *, progress: bool) -> Path:
     return out_dir
 
 
-def ensure_dataset(tier: str, data_root: Path, *, workers: int, generator: Mapping[str, Any] | None = None) -> Path:
-    """The tier's dataset folder: generated when missing (saying so), validated when present.
+def ensure_dataset(tier: str, data_root: Path, *, workers: int, generator: Mapping[str, Any] | None = None,
+                   expected: str | None = None) -> Path:
+    """The tier's dataset folder: generated when missing (saying so, with ``expected``, the size and time
+    its tier YAML records as measured), validated when present.
 
     ``generator`` is the composed ``data.generator`` of the command (so ``run data.generator.seed=5``
     is honoured, never silently replaced by the YAML); None reads the tier's YAML (scripts, tests)."""
@@ -212,5 +214,7 @@ def ensure_dataset(tier: str, data_root: Path, *, workers: int, generator: Mappi
                                       f"this command's data.generator (benchmark/conf/data/{tier}.yaml and overrides)",
                               advice="delete it to regenerate, or set paths.data to another folder")
         return out
-    print(f"dataset {tier} not found at {out}: generating it ({config.num_scenes} scenes, {workers} workers)")
+    measured = f"; measured before: {expected}" if expected else ""
+    print(f"dataset {tier} not found at {out}: generating it ({config.num_scenes} scenes, {workers} workers{measured})",
+          flush=True)
     return generate_dataset(config, out, workers=workers)

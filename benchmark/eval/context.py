@@ -56,7 +56,7 @@ def prepare_data(cfg: DictConfig) -> DataContext:
     if cfg.data.get("kind") == "native":       # imported: never generated, carries its own split
         folder = root / str(cfg.data.name)
     else:
-        folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers),
+        folder = ensure_dataset(cfg.data.name, root, workers=int(cfg.workers), expected=cfg.data.get("expected"),
                                 generator=OmegaConf.to_container(cfg.data.generator, resolve=True)
                                 if cfg.data.get("generator") is not None else None)
     dataset = open_dataset(folder)

@@ -6,6 +6,8 @@ defaults:
   - base/synth@_here_
   - _self_
 name: synth_pretrain
+# What generating it took, measured (`run` says so before it generates).
+expected: "2.8 GB, 6 min 49 s at 2 workers on a 2-core AMD EPYC"
 # A pretraining corpus: commands that need a split (run, avoid, score, ...) refuse it up front.
 corpus: true
 generator:

@@ -5,6 +5,8 @@ defaults:
   - base/synth@_here_
   - _self_
 name: synth_probe
+# What generating it took, measured (`run` says so before it generates).
+expected: "1.0 GB, 2 min 57 s at 1 worker on a busy 2-core AMD EPYC"
 corpus: true
 generator:
   name: synth_probe
