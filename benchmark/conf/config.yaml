@@ -35,9 +35,10 @@ stride_frames: null  # predict: steps between predictions at 30 Hz (null: 6, i.e
 samples: 4           # figures: windows to draw
 # avoid: closed-loop collision avoidance (docs/avoid.md)
 avoid: {delta_deg: 5.0, threshold: 0.5, max_sequences: null, figures: 6, subset: test}
-# The bootstrap behind every interval and paired test: what a replicate resamples is `sequence` or
-# `scene` (scenes, then the sequences within each drawn scene; docs/metrics.md).
-bootstrap: {replicates: 1000, seed: 0, unit: sequence}
+# The bootstrap behind every interval and paired test: what a replicate resamples is `sequence`,
+# `scene` (scenes, then the sequences within each drawn scene) or `auto` (scenes on the unseen-scenes
+# test subset of a v2 split, sequences elsewhere; docs/metrics.md).
+bootstrap: {replicates: 1000, seed: 0, unit: auto}
 size: null           # profile: adapter size (cpu | paper | tiny); null uses the model config's
 profile: {batch_size: 8, steps: 5, device: auto}
 

@@ -56,9 +56,23 @@ def trainer_settings(cfg: DictConfig) -> dict[str, Any] | None:
     return {k: OmegaConf.to_container(trainer, resolve=True).get(k) for k in TRAINER_IDENTITY}
 
 
-def bootstrap_unit(cfg: DictConfig) -> str:
-    """``bootstrap.unit``; a config.yaml written before it existed resampled sequences."""
-    return str(cfg.bootstrap.get("unit", "sequence"))
+#: ``bootstrap.unit``: what a replicate resamples, or ``auto`` (scenes where they are what varies).
+BOOTSTRAP_UNITS: tuple[str, ...] = ("auto", "sequence", "scene")
+
+
+def bootstrap_unit(cfg: DictConfig, *, subset: str, split: Any) -> str:
+    """The unit the bootstrap resamples for ``subset`` of ``split``: ``bootstrap.unit``, where ``auto``
+    means scenes (then sequences within them) on ``test_unseen_scenes`` of a v2 split — whose 20+ test
+    scenes make that informative, docs/metrics.md — and sequences elsewhere (v1 splits, as their
+    committed boards were scored). A config.yaml written before the setting existed resampled sequences."""
+    return resolve_unit(str(cfg.bootstrap.get("unit", "sequence")), subset=subset, split=split)
+
+
+def resolve_unit(setting: str, *, subset: str, split: Any) -> str:
+    """``setting`` (a ``BOOTSTRAP_UNITS`` value) made concrete for ``subset`` of ``split`` (see bootstrap_unit)."""
+    if setting != "auto":
+        return setting
+    return "scene" if subset == "test_unseen_scenes" and getattr(split, "version", 1) >= 2 else "sequence"
 
 
 def run_settings(cfg: DictConfig) -> dict[str, Any]:
@@ -150,7 +164,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
                               desc=f"evaluate {subset}")
     labels = loader.dataset.labels_frame()
     scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed),
-                   unit=bootstrap_unit(cfg))
+                   unit=bootstrap_unit(cfg, subset=subset, split=context.split))
     write_predictions(eval_dir, predictions)
     if tmp_maps.exists():
         os.replace(tmp_maps, eval_dir / "maps.npy")

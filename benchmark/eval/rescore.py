@@ -127,7 +127,8 @@ def score_command(cfg: DictConfig) -> str:
     path, predictions, maps, labels, data = load_predictions(cfg, cfg.predictions)
     kl = None if maps is None else kl_from_maps(data, maps, predictions.index.to_numpy())
     # load_predictions validated and ordered the predictions: score the arrays without aligning again.
-    scores = evaluate(label_arrays(labels, unit=bootstrap_unit(cfg)), prediction_arrays(predictions, kl=kl),
+    unit = bootstrap_unit(cfg, subset=data.subset, split=data.split)
+    scores = evaluate(label_arrays(labels, unit=unit), prediction_arrays(predictions, kl=kl),
                       n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed))
     where = cfg.subset if cfg.get("subset") is not None else cfg.split.name
     payload = {"predictions": str(path), "split": where, "data": cfg.data.name, "counts": scores.counts,
@@ -152,13 +153,14 @@ def compare_command(cfg: DictConfig) -> str:
     from benchmark.results.scoring import validate_predictions
 
     (path_a, a, _), (path_b, b, _) = (_read(p, with_maps=False) for p in (cfg.predictions, cfg.other))
-    labels, _ = _labels_and_loader(cfg)
+    labels, data = _labels_and_loader(cfg)
     for path, frame in ((path_a, a), (path_b, b)):   # each checked on its own, so an error names its file
         try:
             validate_predictions(frame, labels)
         except BenchmarkError as exc:
             raise BenchmarkError(f"{path}: {exc}") from None
-    results = paired_bootstrap(labels, a, b, metrics=COMPARE_METRICS, unit=bootstrap_unit(cfg),
+    results = paired_bootstrap(labels, a, b, metrics=COMPARE_METRICS,
+                               unit=bootstrap_unit(cfg, subset=data.subset, split=data.split),
                                n_boot=int(cfg.bootstrap.replicates),
                                seed=int(cfg.bootstrap.seed))
     lines = [f"paired bootstrap, {path_a} minus {path_b} ({len(labels)} windows):"]

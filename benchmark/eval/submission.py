@@ -106,7 +106,7 @@ def submit_command(cfg: DictConfig) -> None:
         path, predictions, maps, labels, data = load_predictions(c, source)
         kl = None if maps is None else kl_from_maps(data, maps, predictions.index.to_numpy())
         scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed),
-                       unit=bootstrap_unit(cfg))
+                       unit=bootstrap_unit(cfg, subset=data.subset, split=data.split))
         eval_dir.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, eval_dir / PREDICTIONS_FILE)
         if maps is not None:

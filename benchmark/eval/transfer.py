@@ -59,7 +59,7 @@ def spec_from_config(cfg: DictConfig) -> EvaluationSpec:
         out_dir=None if not cfg.out else Path(str(cfg.out)), runs=Path(str(cfg.paths.runs)),
         eval_batch_size=int(cfg.protocol.eval_batch_size), heatmap_sigma=float(cfg.protocol.heatmap_sigma),
         replicates=int(cfg.bootstrap.replicates), bootstrap_seed=int(cfg.bootstrap.seed),
-        bootstrap_unit=str(cfg.bootstrap.unit))
+        bootstrap_unit=str(cfg.bootstrap.unit))   # resolved per subset in evaluate_checkpoint
 
 
 def open_for_evaluation(folder: Path) -> Any:
@@ -133,7 +133,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
     """
     from benchmark.data.loader import WindowDataset
     from benchmark.eval.checkpoint import load_model, resolve_checkpoint
-    from benchmark.eval.evaluate import data_provenance, model_provenance, predict
+    from benchmark.eval.evaluate import data_provenance, model_provenance, predict, resolve_unit
     from benchmark.results.evaluation import load_evaluation, validate_evaluation, write_evaluation
     from benchmark.results.provenance import provenance
     from benchmark.results.scoring import MAPS_FILE, PREDICTIONS_FILE, score, write_predictions
@@ -146,6 +146,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
     dataset = open_for_evaluation(spec.dataset)
     check_fits(model, int(ckpt["image_size"]), adapter, dataset, file)
     subset, split = subset_split(dataset, spec.subset, spec.default_split)
+    unit = resolve_unit(spec.bootstrap_unit, subset=subset, split=split)
     out = evaluation_dir(spec, model, checkpoint_sha, dataset.name, subset)
     data = WindowDataset(dataset, split, subset, views=list(adapter.views), modality=adapter.modality,
                          heatmap_sigma=spec.heatmap_sigma)
@@ -164,7 +165,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         "subset": {"name": subset, "split_file": None if split.path.is_dir() else split.path.name,
                    "split_sha256": split.sha256},
         "heatmap_sigma": spec.heatmap_sigma,
-        "bootstrap": {"replicates": spec.replicates, "seed": spec.bootstrap_seed, "unit": spec.bootstrap_unit},
+        "bootstrap": {"replicates": spec.replicates, "seed": spec.bootstrap_seed, "unit": unit},
     }
     record_path = out / EVALUATION_FILE
     if record_path.exists():
@@ -183,7 +184,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
                                   desc=f"evaluate {dataset.name}/{subset}")
         scores = score(data.labels_frame(), predictions, kl=kl, n_boot=spec.replicates, seed=spec.bootstrap_seed,
-                       unit=spec.bootstrap_unit)
+                       unit=unit)
         write_predictions(out, predictions)
         if tmp_maps.exists():
             os.replace(tmp_maps, out / MAPS_FILE)

@@ -126,3 +126,16 @@ def test_score_never_generates_a_dataset(capsys, tmp_path: Path) -> None:
     cli_fails(capsys, ["score", str(shipped), "data=synth_small", "split=unseen_scenes", f"paths.data={tmp_path / 'data'}"],
               f"dataset folder not found: {tmp_path / 'data' / 'synth_small'}", "copilot-bench generate data=synth_small")
     assert not (tmp_path / "data").exists()
+
+
+def test_auto_bootstrap_resamples_scenes_on_unseen_scenes_of_a_v2_split_only() -> None:
+    """Issue 25.5: on unseen scenes the bootstrap resamples scenes where the split holds enough of them (v2)."""
+    from types import SimpleNamespace
+
+    from benchmark.eval.evaluate import resolve_unit
+
+    v1, v2 = SimpleNamespace(version=1), SimpleNamespace(version=2)
+    assert resolve_unit("auto", subset="test_unseen_scenes", split=v2) == "scene"
+    assert resolve_unit("auto", subset="test_unseen_motions", split=v2) == "sequence"
+    assert resolve_unit("auto", subset="test_unseen_scenes", split=v1) == "sequence"    # committed boards as made
+    assert resolve_unit("scene", subset="all", split=v1) == "scene"

@@ -18,7 +18,11 @@ from tests.results.test_result_scoring import labels, maps, predictions
 
 
 class _Targets:
-    """Stands in for the loader: every window's target equals the saved maps (KL 0), all valid."""
+    """Stands in for the loader: every window's target equals the saved maps (KL 0), all valid; the
+    unseen-scenes subset of a v1 split (so ``bootstrap.unit=auto`` resamples sequences)."""
+
+    subset = "test_unseen_scenes"
+    split = type("V1Split", (), {"version": 1})()
 
     def __len__(self) -> int:
         return len(labels())

@@ -120,7 +120,7 @@ def test_result_records_its_settings(finished):
     runs, folder = finished
     settings = json.loads((folder / "result.json").read_text())["settings"]
     assert settings["protocol"]["name"] == "smoke" and settings["protocol"]["max_epochs"] == 1
-    assert settings["bootstrap"] == {"replicates": 50, "seed": 0, "unit": "sequence"} and settings["seed"] == 0
+    assert settings["bootstrap"] == {"replicates": 50, "seed": 0, "unit": "auto"} and settings["seed"] == 0
     assert settings["trainer"]["precision"] == "32-true" and settings["adapter_code"]["module"] == "baselines.copilot_4d"
     assert settings["model"]["name"] == "copilot_4d_stv_full" and settings["model"]["size"] == "tiny"
 
