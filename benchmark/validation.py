@@ -346,6 +346,23 @@ _ABSENT = object()
 
 # ----------------------------------------------------------------------------- the validate command
 
+def dry_run(adapter: Any, *, image_size: int) -> None:
+    """One forward pass on a dummy batch of two windows through the contract check, so a wrong output
+    shape fails ``validate`` instead of the first training batch."""
+    import torch
+
+    from benchmark.constants import NUM_FRAMES
+    from benchmark.contract import call_adapter
+
+    channels = 3 if adapter.modality == "rgb" else 1
+    frames = torch.rand(2, len(adapter.views), NUM_FRAMES, channels, image_size, image_size)
+    was_training = adapter.training
+    adapter.eval()
+    with torch.no_grad():
+        call_adapter(adapter, frames)
+    adapter.train(was_training)
+
+
 def validate_command(cfg: DictConfig) -> str:
     """Check a predictions file against its split, or (without one) that the config can run."""
     if cfg.predictions:
@@ -369,6 +386,7 @@ def validate_command(cfg: DictConfig) -> str:
     else:
         split_info = "native dataset"
     adapter = build_adapter_for(cfg)
+    dry_run(adapter, image_size=int(cfg.protocol.image_size))
     check_optim_names(cfg.protocol.optimizer, cfg.protocol.scheduler)
     params = parameter_count(adapter)
     paths = run_paths(cfg)

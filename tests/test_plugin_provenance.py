@@ -73,3 +73,16 @@ def test_an_edited_plugin_is_not_reused(plugin, capsys, tmp_path, tiny_data_root
                        "protocol=smoke", f"paths.data={tiny_data_root}", f"paths.runs={tmp_path / 'runs'}",
                        "bootstrap.replicates=10"],
               "was made with other settings", "adapter_code.source_sha256")
+
+
+def test_validate_runs_the_adapter_once(plugin, capsys, tmp_path):
+    from benchmark import registry
+
+    """Issue 27.4: ``validate`` never called the adapter, so a wrong ``joint_logits`` shape passed it."""
+    main(["validate", "model=meancolor", "model.views=root", "data=synth_tiny", f"paths.runs={tmp_path}"])
+    assert capsys.readouterr().out.startswith("ok: model meancolor")
+    plugin.write_text(PLUGIN.format(scale="").replace("logits[:, :10]", "logits[:, :8]"))   # [B, 8], not [B, 10]
+    sys.modules.pop("cb_meancolor", None)
+    registry._REGISTRY.pop("meancolor", None)
+    cli_fails(capsys, ["validate", "model=meancolor", "model.views=root", "data=synth_tiny", f"paths.runs={tmp_path}"],
+              "joint_logits has shape [2, 8], expected [2, 10]")
