@@ -160,3 +160,16 @@ def reserved_memmap(path: Path, *, dtype: Any, shape: tuple[int, ...]) -> Any:
         raise BenchmarkError(f"out of space in {path.parent}: {path.name} needs {_size(size)}, {_size(free)} free; "
                              "free some space or point the command elsewhere") from None
     return mm
+
+
+def save_array(path: Path, array: Any, **kwargs: Any) -> None:
+    """``numpy.save``, with a short write (numpy raises OSError "N requested and M written" without an
+    errno when the disk fills or ``ulimit -f`` is reached) as one line naming the file."""
+    import numpy as np
+
+    try:
+        np.save(path, array, **kwargs)
+    except OSError as exc:
+        if exc.errno is not None and exc.filename is not None:
+            raise
+        raise BenchmarkError(f"could not write {path}: {exc} (a full disk or a file-size limit, ulimit -f)") from None

@@ -109,7 +109,10 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
     ``model=<name>`` for an adapter that is registered (e.g. through an entry point) but has
     no YAML of its own becomes ``model.name=<name>`` on top of the default model config.
     """
+    from benchmark.conf import searchpath_of
+
     out: list[str] = []
+    searchpath = searchpath_of(args)
     for arg in args:
         key, sep, value = arg.partition("=")
         if key == "hydra/launcher" and value in OPTIONAL_LAUNCHERS:
@@ -117,7 +120,7 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
         if not sep or key not in GROUPS or key == "paths":
             out.append(arg)
             continue
-        names = option_names(key)
+        names = option_names(key, searchpath)
         if len(value) >= 2 and value[0] == value[-1] and value[0] in "'\"":   # Hydra's quoting, not the name
             value = value[1:-1]
         choices = value.split(",") if "," in value else [value]
@@ -338,6 +341,10 @@ def _fail(message: str) -> None:
     raise SystemExit(2)
 
 
+#: errno values of a full disk, a quota or a file-size limit (``ulimit -f``, once SIGXFSZ is ignored).
+_SPACE_ERRORS = (28, 122, 27)   # ENOSPC, EDQUOT, EFBIG
+
+
 def _os_error(exc: OSError) -> str:
     """A file system error (a read-only or full folder, a path under a file) as one line naming the path."""
     target = f"{exc.filename} -> {exc.filename2}" if exc.filename2 else str(exc.filename)
@@ -355,6 +362,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         # A DDP worker that Lightning re-launched from sys.argv, which Hydra holds without the command.
         command, rest = relaunched, args
     os.environ[_COMMAND_ENV] = command
+    import signal
+
+    if hasattr(signal, "SIGXFSZ"):   # beyond `ulimit -f` a write fails with EFBIG (one line) instead of killing us
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         if command not in COMMANDS:
             raise unknown_name("command", command, COMMANDS)
@@ -387,6 +398,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         except BenchmarkError as exc:
             _fail(str(exc))
         except OSError as exc:
+            if exc.errno in _SPACE_ERRORS:       # a full disk or a file-size limit: the user's to fix, one line
+                _fail(f"{exc.strerror or 'no space left'}{f': {exc.filename}' if exc.filename else ''} "
+                      f"(free some space, or raise the file-size limit: ulimit -f)")
             if exc.filename is None:  # not about a path the user gave: a bug, keep its traceback
                 raise
             _fail(_os_error(exc))

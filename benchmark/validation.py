@@ -68,7 +68,7 @@ def _composed(parsed: list[tuple[str, Any]]) -> dict[str, Any]:
     """The config the command line's group choices compose, as a plain dict (values unresolved)."""
     from hydra import compose, initialize_config_module
 
-    groups = []
+    groups = [arg for arg, o in parsed if o.key_or_group == "hydra.searchpath"]   # the user's config folders
     for _, o in parsed:
         if o.key_or_group in GROUPS and not o.is_delete() and o.key_or_group != "paths":
             value = o.value()
@@ -275,6 +275,7 @@ SETTINGS: dict[str, Check] = {
     "profile.batch_size": integer(1), "profile.steps": integer(1), "profile.device": choice(("auto", "cpu", "cuda")),
     "size": lambda v: choice(_sizes(), none=True)(v),
     "model.views": views, "model.modality": choice(("rgb", "depth")), "model.map": boolean,
+    "model._target_": optional(text),     # an adapter class by import path, instead of model.name (docs/adapters.md)
     "model.size": lambda v: choice(_sizes(), none=True)(v),
     "data.name": folder_name, "protocol.name": folder_name, "name": nullable(folder_name),
     "protocol.size": lambda v: choice(_sizes())(v),
@@ -390,7 +391,9 @@ def validate_command(cfg: DictConfig) -> str:
     check_optim_names(cfg.protocol.optimizer, cfg.protocol.scheduler)
     params = parameter_count(adapter)
     paths = run_paths(cfg)
-    return (f"ok: model {cfg.model.get('name')} ({params:,} parameters, views {list(adapter.views)}, "
+    from benchmark.eval.context import adapter_name, model_config
+
+    return (f"ok: model {adapter_name(model_config(cfg))} ({params:,} parameters, views {list(adapter.views)}, "
             f"{adapter.modality}, map={adapter.predicts_map}); data {cfg.data.name}, {split_info}; "
             f"protocol {cfg.protocol.name}; run folder {paths.eval_dir}\n"
             + json.dumps(OmegaConf.to_container(cfg.protocol, resolve=True)))

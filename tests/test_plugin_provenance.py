@@ -86,3 +86,18 @@ def test_validate_runs_the_adapter_once(plugin, capsys, tmp_path):
     registry._REGISTRY.pop("meancolor", None)
     cli_fails(capsys, ["validate", "model=meancolor", "model.views=root", "data=synth_tiny", f"paths.runs={tmp_path}"],
               "joint_logits has shape [2, 8], expected [2, 10]")
+
+
+def test_an_outside_config_folder_and_a_command_line_target_reach_the_cli(capsys, tmp_path, tiny_data_root):
+    """Issue 27.4: the ``_target_`` route needed a YAML inside the project."""
+    conf = tmp_path / "my_conf" / "model"
+    conf.mkdir(parents=True)
+    (conf / "my_prior.yaml").write_text("_target_: baselines.prior.Prior\nviews: root\nmodality: rgb\nmap: true\n"
+                                        "size: null\noptions: {}\ninit: null\n")
+    main(["run", f"hydra.searchpath=[file://{tmp_path / 'my_conf'}]", "model=my_prior", "data=synth_tiny",
+          "protocol=smoke", f"paths.data={tiny_data_root}", f"paths.runs={tmp_path / 'runs'}", "bootstrap.replicates=10"])
+    folder = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    assert json.loads((folder / "result.json").read_text())["model"]["name"] == "baselines.prior.Prior"
+    main(["validate", "model.name=null", "model._target_=baselines.prior.Prior", "data=synth_tiny",
+          f"paths.runs={tmp_path / 'runs'}"])
+    assert capsys.readouterr().out.startswith("ok: model baselines.prior.Prior (0 parameters")

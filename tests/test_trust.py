@@ -268,3 +268,20 @@ def test_compare_names_the_bad_file(capsys, tmp_path, tiny_data_root):
     pd.read_parquet(out / "predictions.parquet").iloc[1:].to_parquet(bad)       # one window dropped
     cli_fails(capsys, ["compare", str(out), f"other={bad}", "data=synth_tiny", "subset=all",
                        f"paths.data={tiny_data_root}", "bootstrap.replicates=10"], f"{bad}: ")
+
+
+def test_a_file_size_limit_is_one_line(tmp_path):
+    """26.8: ``ulimit -f`` killed a command with SIGXFSZ or a traceback; now the write fails in one line."""
+    import resource
+    import subprocess
+    import sys
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
+
+    done = subprocess.run([sys.executable, "-m", "benchmark.cli", "generate", "data=synth_tiny", "workers=1",
+                           f"paths.data={tmp_path}"], preexec_fn=limit, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert "Traceback" not in done.stderr
+    assert "copilot-bench: error: could not write " in done.stderr and "ulimit -f" in done.stderr

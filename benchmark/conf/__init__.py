@@ -13,12 +13,23 @@ def conf_dir() -> Path:
     return Path(str(resources.files("benchmark.conf")))
 
 
-def option_names(group: str) -> list[str]:
-    """The options of a config group: its YAML files (shared bases live in a subfolder and are not options)."""
-    folder = conf_dir() / group
-    if not folder.is_dir():
-        return []
-    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+def option_names(group: str, searchpath: tuple[str, ...] = ()) -> list[str]:
+    """The options of a config group: its YAML files (shared bases live in a subfolder and are not
+    options), in the shipped tree and in the user's own config folders (``searchpath``:
+    ``hydra.searchpath`` entries, ``file://`` folders)."""
+    folders = [conf_dir() / group, *(Path(entry[len("file://"):]) / group for entry in searchpath
+                                      if entry.startswith("file://"))]
+    return sorted({p.name[: -len(".yaml")] for folder in folders if folder.is_dir()
+                   for p in folder.iterdir() if p.name.endswith(".yaml")})
+
+
+def searchpath_of(args: list[str] | tuple[str, ...]) -> tuple[str, ...]:
+    """The ``hydra.searchpath=[...]`` entries of a command line (its own config folders)."""
+    for arg in args:
+        key, _, value = arg.partition("=")
+        if key.lstrip("+") == "hydra.searchpath":
+            return tuple(v.strip().strip("'\"") for v in value.strip("[]").split(",") if v.strip())
+    return ()
 
 
 def compose_option(group: str, name: str) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmark.atomic import atomic_write_json, read_json, reserved_memmap
+from benchmark.atomic import atomic_write_json, read_json, reserved_memmap, save_array
 from benchmark.constants import NUM_FRAMES, NUM_JOINTS, VIEWS
 from benchmark.data.integrity import (
     CHECKED,
@@ -129,8 +129,8 @@ def write_scene(result: SceneResult, scene_dir: Path) -> None:
     }
     for name, parts in arrays.items():
         arr = np.stack(parts) if parts else np.zeros(shape_hint, ARRAYS[name])
-        np.save(tmp / f"{name}.npy", arr)
-    np.save(tmp / "map_pixels.npy", np.concatenate(pixels) if pixels else np.zeros((0, 4), np.int32))
+        save_array(tmp / f"{name}.npy", arr)
+    save_array(tmp / "map_pixels.npy", np.concatenate(pixels) if pixels else np.zeros((0, 4), np.int32))
     seq_arrays = {f"{s.sequence_id}/{k}": np.asarray(getattr(s, k), dtype=np.float64) for s in result.sequences
                   for k in SEQUENCE_KEYS}
     np.savez(tmp / SEQUENCE_ARRAYS_FILE, **seq_arrays)

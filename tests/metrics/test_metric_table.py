@@ -3,6 +3,7 @@ result schema, the tables and `compare`; the table's own facts and error paths."
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -73,7 +74,8 @@ def test_a_new_entry_gets_its_table_title_and_percent_cells(with_false_alarms: N
 
 def test_compare_reads_the_direction_from_the_table(with_false_alarms: None, tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(rescore, "_labels_and_loader", lambda cfg, *, views=None: (labels(), None))
+    v1_unseen_scenes = SimpleNamespace(subset="test_unseen_scenes", split=SimpleNamespace(version=1))
+    monkeypatch.setattr(rescore, "_labels_and_loader", lambda cfg, *, views=None: (labels(), v1_unseen_scenes))
     monkeypatch.setattr(rescore, "COMPARE_METRICS", ("col_acc", "col_fa"))
     a = write_predictions(tmp_path / "a", predictions())
     b = write_predictions(tmp_path / "b", predictions().assign(col_prob=lambda f: 1 - f["col_prob"]))
