@@ -121,6 +121,10 @@ def _resolutions(kind: str) -> tuple[str, ...]:
 
 
 TABLES: tuple[TableSpec, ...] = (
+    TableSpec(name="headline", caption="Headline: every reference row, detection and localization",
+              label_headers=(*_BASE, "Modality", "Map"), rows=GATED_ROWS, metrics=("col_acc", "col_auroc", "f1@4", "kl"),
+              paper=False, note="The numbers a reader looks at first, col AUROC (in %) included, which the paper's "
+                                "tables lack; Tables 1-2 and the supplement give every metric beside the paper's."),
     TableSpec(name="table1", caption="Table 1: comparison with baselines", label_headers=_BASE,
               rows=BASELINE_ROWS, metrics=("col_acc", *_resolutions("f1"), "kl")),
     TableSpec(name="table2", caption="Table 2: ablation study", label_headers=_ABL,
