@@ -69,7 +69,7 @@ COMMAND_KEYS: dict[str, tuple[str, ...]] = {
     "profile": ("model=<adapter>", "size=cpu|paper|tiny", "profile.batch_size", "profile.steps", "profile.device"),
     "avoid": ("checkpoint=RUN", "model=<adapter>", "split=...", "data=<tier>", "avoid.*", "bootstrap.*", "out=DIR"),
     "predict": ("checkpoint=RUN", "video=FILE_OR_DIR", "out=DIR", "stride_frames"),
-    "figures": ("checkpoint=RUN", "other=RUN", "out=DIR", "samples", "split=..."),
+    "figures": ("checkpoint=RUN (or an evaluate folder)", "other=RUN", "out=DIR", "samples", "split=..."),
     "curves": ("RUN", "other=RUN", "out=FILE"),
 }
 

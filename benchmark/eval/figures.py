@@ -20,6 +20,7 @@ from torch import nn
 from benchmark.constants import FPS, INPUT_FRAMES, JOINTS
 from benchmark.draw import blend_heatmap, depth_to_rgb
 from benchmark.errors import BenchmarkError
+from benchmark.results.evaluation import EVALUATION_FILE
 from benchmark.results.runs import CONFIG_FILE
 from benchmark.results.scoring import MAPS_FILE, PREDICTIONS_FILE, read_predictions
 
@@ -46,6 +47,8 @@ def _open_run(folder: Path) -> _Run:
 
     from benchmark.eval.checkpoint import load_model
 
+    if (folder / EVALUATION_FILE).is_file():
+        return _open_evaluation(folder)
     missing = [name for name in (CONFIG, PREDICTIONS_FILE) if not (folder / name).is_file()]
     if missing:
         raise BenchmarkError(f"{folder} is not an evaluated run folder: missing {', '.join(missing)} "
@@ -60,6 +63,26 @@ def _open_run(folder: Path) -> _Run:
             raise BenchmarkError(f"{folder / MAPS_FILE} has {len(maps)} rows but {PREDICTIONS_FILE} has {len(predictions)}")
     return _Run(folder=folder, adapter=adapter, data_name=str(cfg.data.name), subset=str(cfg.split.subset),
                 heatmap_sigma=float(cfg.protocol.heatmap_sigma), predictions=predictions, maps=maps)
+
+
+def _open_evaluation(folder: Path) -> _Run:
+    """An ``evaluate`` folder (a shipped ``model.pt`` scored on some dataset): its record names the
+    checkpoint, which must still be the file that was evaluated."""
+    from benchmark.atomic import sha256_file
+    from benchmark.eval.checkpoint import load_model
+    from benchmark.results.evaluation import load_evaluation
+
+    record = load_evaluation(folder / EVALUATION_FILE)
+    checkpoint = Path(record.checkpoint.file)
+    if not checkpoint.is_file() or sha256_file(checkpoint) != record.checkpoint.sha256:
+        raise BenchmarkError(f"{folder / EVALUATION_FILE} was made with checkpoint {checkpoint} (sha256 "
+                             f"{record.checkpoint.sha256[:12]}), which is missing or changed since")
+    adapter, _ = load_model(checkpoint)
+    predictions, maps = read_predictions(folder, with_maps=adapter.predicts_map)
+    if adapter.predicts_map and (maps is None or len(maps) != len(predictions)):
+        raise BenchmarkError(f"evaluation {folder} predicts maps but its {MAPS_FILE} is missing or incomplete")
+    return _Run(folder=folder, adapter=adapter, data_name=record.data.name, subset=record.subset.name,
+                heatmap_sigma=record.heatmap_sigma, predictions=predictions, maps=maps)
 
 
 def choose_samples(labels: pd.DataFrame, samples: int) -> list[int]:
@@ -201,10 +224,11 @@ def figures_command(cfg: Any) -> None:
     """CLI entry: ``checkpoint=`` (run), optional ``other=`` (attention run), ``out=``, ``+samples=``."""
     from benchmark.data.format import open_dataset
     from benchmark.data.paths import resolve_data_root
-    from benchmark.data.splits import split_for_dataset
+    from benchmark.eval.transfer import subset_split
 
     if not cfg.checkpoint:
-        raise BenchmarkError("figures needs checkpoint=<run folder> (the <split>/ folder, or the training folder)")
+        raise BenchmarkError("figures needs checkpoint=<run folder> (the <split>/ folder, or the training folder) or an "
+                             "evaluate folder (evaluate <row>.model.pt data=... writes one)")
     folder = resolve_run_folder(Path(cfg.checkpoint), str(cfg.split.name))
     other = resolve_run_folder(Path(cfg.other), str(cfg.split.name)) if cfg.get("other") else None
     samples = cfg.get("samples", 4)
@@ -212,6 +236,7 @@ def figures_command(cfg: Any) -> None:
     run = _open_run(folder)  # its config names the dataset; read once here
     dataset = open_dataset(resolve_data_root(cfg.paths.data) / run.data_name)
     out = Path(cfg.out) if cfg.out else Path("figures") / folder.parent.name / folder.name
-    for path in _draw(run, out, dataset=dataset, split=split_for_dataset(dataset), samples=samples,
+    _, split = subset_split(dataset, run.subset, str(cfg.split.name))
+    for path in _draw(run, out, dataset=dataset, split=split, samples=samples,
                       attention_run=other):
         print(path)

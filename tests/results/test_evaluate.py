@@ -139,3 +139,12 @@ def test_auto_bootstrap_resamples_scenes_on_unseen_scenes_of_a_v2_split_only() -
     assert resolve_unit("auto", subset="test_unseen_motions", split=v2) == "sequence"
     assert resolve_unit("auto", subset="test_unseen_scenes", split=v1) == "sequence"    # committed boards as made
     assert resolve_unit("scene", subset="all", split=v1) == "scene"
+
+
+def test_figures_draw_from_a_shipped_model_through_its_evaluation(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
+    """Issue 27.5: ``figures checkpoint=<shipped model.pt>`` wanted an evaluated run; an ``evaluate`` folder is one."""
+    out = _evaluate(capsys, str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                    f"paths.runs={tmp_path}")
+    main(["figures", f"checkpoint={out[-1]}", f"paths.data={tiny_data_root}", f"out={tmp_path / 'fig'}", "samples=2"])
+    pictures = [Path(p) for p in capsys.readouterr().out.split()]
+    assert pictures and all(p.suffix == ".png" and p.is_file() for p in pictures)
