@@ -92,39 +92,59 @@ def sha256_file(path: Path, *, chunk: int = 1 << 20) -> str:
     return digest.hexdigest()
 
 
+#: A file inside every folder ``staged_folder`` makes, so it only ever deletes folders it made itself.
+STAGING_MARK = ".copilot-bench-staging"
+
+
 def _staging_name(root: Path, what: str) -> Path:
     return root.parent / f".{root.name}.{what}.tmp"
+
+
+def _remove_own(folder: Path) -> None:
+    """Delete a staging folder a killed earlier run left, refusing anything this function did not make
+    (a symlink, a file, a folder without the mark)."""
+    import shutil
+
+    if not (folder.exists() or folder.is_symlink()):
+        return
+    if folder.is_symlink() or not folder.is_dir() or not (folder / STAGING_MARK).is_file():
+        raise BenchmarkError(f"{folder} is in the way of staging and was not made by copilot-bench "
+                             f"(no {STAGING_MARK} in it); move it away")
+    shutil.rmtree(folder)
 
 
 @contextmanager
 def staged_folder(root: Path, *, what: str = "staging") -> Iterator[Path]:
     """Rewrite a whole folder all or nothing: yields a staging copy of ``root`` (hard links where the
-    file system has them; every write here replaces a file, never edits one in place), which replaces
-    ``root`` when the block ends and is deleted when it fails. A staging folder a killed earlier run
-    left (``.<root>.<what>.tmp``, made by this function only) is removed first."""
+    file system has them, symlinks copied as links, never followed; every write here replaces a file,
+    never edits one in place), which replaces ``root`` when the block ends and is deleted when it fails.
+    Leftovers of a killed earlier run (``.<root>.<what>.tmp`` and ``-old``, each marked with
+    ``STAGING_MARK``) are removed first; nothing unmarked is ever deleted."""
     import shutil
 
     root = Path(root)
     staging, old = _staging_name(root, what), _staging_name(root, f"{what}-old")
     for leftover in (staging, old):
-        if leftover.exists():
-            shutil.rmtree(leftover)
+        _remove_own(leftover)
     if root.exists():
         try:
-            shutil.copytree(root, staging, copy_function=os.link)
+            shutil.copytree(root, staging, symlinks=True, copy_function=os.link)
         except OSError:                       # no hard links on this file system
             shutil.rmtree(staging, ignore_errors=True)
-            shutil.copytree(root, staging)
+            shutil.copytree(root, staging, symlinks=True)
     else:
         staging.mkdir(parents=True)
+    (staging / STAGING_MARK).touch()
     try:
         yield staging
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     if root.exists():
+        (root / STAGING_MARK).touch()         # so a kill before the next line leaves a removable -old
         os.rename(root, old)
     os.rename(staging, root)
+    (root / STAGING_MARK).unlink()
     if old.exists():
         shutil.rmtree(old)
 
@@ -146,7 +166,7 @@ def reserved_memmap(path: Path, *, dtype: Any, shape: tuple[int, ...]) -> Any:
     mm = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
     size = path.stat().st_size
     try:
-        fd = os.open(path, os.O_RDWR)
+        fd = os.open(path, os.O_RDWR | os.O_NOFOLLOW)   # the file open_memmap just made, never a link
         try:
             os.posix_fallocate(fd, 0, size)
         finally:

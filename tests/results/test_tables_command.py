@@ -6,6 +6,7 @@ import shutil
 
 import pytest
 
+from benchmark.atomic import STAGING_MARK
 from benchmark.avoid.report import SCHEMA_VERSION as AVOIDANCE_SCHEMA
 from benchmark.avoid.report import publish_avoidance
 from benchmark.cli import main
@@ -152,6 +153,7 @@ def test_tables_out_writes_elsewhere_and_a_failure_leaves_the_board_as_it_was(tm
     assert {p: p.read_bytes() for p in mine.rglob("*") if p.is_file()} == before      # untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "runs"]            # nothing left aside
     (tmp_path / ".mine.tables.tmp").mkdir()                                          # a killed earlier tables
+    (tmp_path / ".mine.tables.tmp" / STAGING_MARK).touch()                           # left its marked staging
     shutil.rmtree(runs / "synth-tiny" / "cpu" / "copilot_3d_st-root-rgb-map-tiny-seed0")
     main(["tables", f"paths.runs={runs}", f"out={mine}"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "runs"]
@@ -177,3 +179,22 @@ def test_a_plugin_row_gets_the_other_models_table_with_its_package_and_paired_di
     assert "diff_vs_copilot_4d_stv_full-all-rgb-map:col_acc" in (folder / "other_models.csv").read_text()
     assert "Other models" in (boards / "index.html").read_text()
     assert "meancolor" not in (folder / "table1.md").read_text()
+
+
+@pytest.mark.parametrize("kind", ["folder", "symlink"])
+def test_tables_never_deletes_a_staging_path_it_did_not_make(kind, tmp_path, capsys):
+    """An unmarked folder, or a symlink, where tables stages is refused and left as it was."""
+    runs, mine = tmp_path / "runs", tmp_path / "mine"
+    _run(runs, "copilot_4d_stv_full-all-rgb-map-tiny-seed0")
+    precious = tmp_path / "precious"
+    precious.mkdir()
+    (precious / "notes.txt").write_text("mine")
+    in_the_way = tmp_path / ".mine.tables.tmp"
+    if kind == "symlink":
+        in_the_way.symlink_to(precious)
+    else:
+        shutil.copytree(precious, in_the_way)
+    with pytest.raises(SystemExit):
+        main(["tables", f"paths.runs={runs}", f"out={mine}"])
+    assert f"{in_the_way} is in the way of staging and was not made by copilot-bench" in capsys.readouterr().err
+    assert (precious / "notes.txt").read_text() == "mine" and (in_the_way / "notes.txt").read_text() == "mine"
