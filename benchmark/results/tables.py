@@ -181,23 +181,30 @@ def other_models_spec(index: dict[tuple[RowKey, str], ResultRecord]) -> TableSpe
                      note=OTHER_NOTE, paired=OTHER_PAIRED)
 
 
-def _paired_cell(record: ResultRecord | None, reference: ResultRecord | None, metric: str) -> str:
+def _reference(index: dict[tuple[RowKey, str], ResultRecord], split: str) -> ResultRecord | None:
+    """The paper's model's result on ``split``, which the paired columns subtract."""
+    return next((r for (k, s), r in index.items() if k.text == REFERENCE_ROW and s == split), None)
+
+
+def _paired_numbers(record: ResultRecord | None, reference: ResultRecord | None,
+                    metric: str) -> tuple[float, float, float] | None:
+    """``record − reference`` on ``metric`` in display units (diff, ci_low, ci_high); None when either is
+    missing or the two cannot be paired."""
     from benchmark.results.replicates import paired_difference, pairing_problem
 
-    if record is None or reference is None:
-        return MISSING
-    if pairing_problem(record, reference, metric) is not None:
-        return UNDEFINED
-    d = paired_difference(record, reference, metric)
-    scale, digits = metric_info(metric).scale, _digits(metric)
-    return f"{scale * d.diff:+{digits}} [{scale * d.ci_low:+{digits}}, {scale * d.ci_high:+{digits}}]"
-
-
-def _paired_numbers(record: ResultRecord, reference: ResultRecord, metric: str) -> tuple[float, float, float]:
-    from benchmark.results.replicates import paired_difference
-
+    if record is None or reference is None or pairing_problem(record, reference, metric) is not None:
+        return None
     d, scale = paired_difference(record, reference, metric), metric_info(metric).scale
     return scale * d.diff, scale * d.ci_low, scale * d.ci_high
+
+
+def _paired_cell(record: ResultRecord | None, reference: ResultRecord | None, metric: str) -> str:
+    numbers = _paired_numbers(record, reference, metric)
+    if numbers is None:
+        return MISSING if record is None or reference is None else UNDEFINED
+    diff, low, high = numbers
+    digits = _digits(metric)
+    return f"{diff:+{digits}} [{low:+{digits}}, {high:+{digits}}]"
 
 
 @cache
@@ -357,6 +364,7 @@ class _Line:
 def _lines(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> list[_Line]:
     paper = paper_reference()
     width = len(spec.label_headers)
+    references = {split: _reference(index, split) for split in SPLITS}
     lines = []
     for row in (*spec.rows, *_prior_rows(index)):
         labels = row.labels + ("",) * (width - len(row.labels))
@@ -364,9 +372,8 @@ def _lines(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> li
         published: list[str] = []
         for split in SPLITS:
             record = index.get((row.key, split))
-            reference = next((r for (k, s), r in index.items() if k.text == REFERENCE_ROW and s == split), None)
             measured += [_cell(record, m) for m in spec.metrics]
-            measured += [_paired_cell(record, reference, m) for m in spec.paired] + [_wall(record)]
+            measured += [_paired_cell(record, references[split], m) for m in spec.paired] + [_wall(record)]
             published += [
                 f"{paper[(spec.name, row.key.text, split, m)]:{_digits(m)}}"
                 if (spec.name, row.key.text, split, m) in paper else MISSING
@@ -447,6 +454,7 @@ def _csv(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["table", "row", "split", "metric", "value", "ci_low", "ci_high", "paper", "wall_s", "run_id"])
+    references = {split: _reference(index, split) for split in SPLITS}
     paper = paper_reference()
     scale = {m: metric_info(m).scale for m in spec.metrics}
     for row in (*spec.rows, *_prior_rows(index)):
@@ -463,11 +471,9 @@ def _csv(spec: TableSpec, index: dict[tuple[RowKey, str], ResultRecord]) -> str:
                     "" if wall in (MISSING, UNDEFINED) else wall,
                     record.run_id if record else "",
                 ])
-            reference = next((r for (k, s), r in index.items() if k.text == REFERENCE_ROW and s == split), None)
             for m in spec.paired:
-                cell = _paired_cell(record, reference, m)
-                nums = ([""] * 3 if cell in (MISSING, UNDEFINED) else
-                        [f"{v:.6g}" for v in _paired_numbers(record, reference, m)])
+                numbers = _paired_numbers(record, references[split], m)
+                nums = [""] * 3 if numbers is None else [f"{v:.6g}" for v in numbers]
                 writer.writerow([spec.name, row.key.text, split, f"diff_vs_{REFERENCE_ROW}:{m}", *nums, "", "",
                                  record.run_id if record else ""])
     return buffer.getvalue()
