@@ -6,6 +6,7 @@ cause are printed as one line and exit with status 2.
 """
 from __future__ import annotations
 
+import errno
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -342,7 +343,7 @@ def _fail(message: str) -> None:
 
 
 #: errno values of a full disk, a quota or a file-size limit (``ulimit -f``, once SIGXFSZ is ignored).
-_SPACE_ERRORS = (28, 122, 27)   # ENOSPC, EDQUOT, EFBIG
+_SPACE_ERRORS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 
 def _os_error(exc: OSError) -> str:

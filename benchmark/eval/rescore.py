@@ -181,23 +181,19 @@ def predictions_origin(path: str | Path) -> tuple[str, dict[str, str]] | None:
     """The dataset a predictions file was made on and the overrides naming its windows, read from the
     record beside it: a run's ``result.json`` (its split) or an evaluation's ``evaluation.json`` (its
     subset); None for a file without one (a submission, a renamed file)."""
-    import json
-
-    from benchmark.results.evaluation import EVALUATION_FILE
-    from benchmark.results.schema import RESULT_FILE
+    from benchmark.results.evaluation import EVALUATION_FILE, load_evaluation
+    from benchmark.results.schema import RESULT_FILE, load_result
     from benchmark.results.scoring import PREDICTIONS_FILE, predictions_file
 
     file = predictions_file(Path(path))
     if file.name != PREDICTIONS_FILE:      # another file in a run folder is not that run's
         return None
-    for name, key in ((RESULT_FILE, "split"), (EVALUATION_FILE, "subset")):
-        record = file.with_name(name)
-        if record.is_file():
-            try:
-                d = json.loads(record.read_text())
-                return str(d["data"]["name"]), {key: str(d[key]["name"])}
-            except (OSError, ValueError, KeyError, TypeError):
-                raise BenchmarkError(f"cannot read which dataset {file} belongs to: {record} is damaged") from None
+    if file.with_name(RESULT_FILE).is_file():         # the validated readers name a damaged record's field
+        result = load_result(file.with_name(RESULT_FILE))
+        return result.data.name, {"split": result.split.name}
+    if file.with_name(EVALUATION_FILE).is_file():
+        evaluation = load_evaluation(file.with_name(EVALUATION_FILE))
+        return evaluation.data.name, {"subset": evaluation.subset.name}
     return None
 
 

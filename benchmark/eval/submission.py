@@ -91,8 +91,7 @@ def submit_command(cfg: DictConfig) -> None:
         raise BenchmarkError(f"submission bundle {bundle} holds no predictions: expected "
                              f"{' and/or '.join(f'{s}.parquet' for s in SPLIT_TEST_SUBSET)}")
     model = {"name": meta["name"], "views": meta["views"], "modality": meta["modality"], "map": meta["map"]}
-    key = f"{model_key(model, size='submission')}"
-    folder = Path(cfg.paths.runs) / meta["dataset"] / meta["protocol"] / key
+    folder = Path(cfg.paths.runs) / meta["dataset"] / meta["protocol"] / model_key(model, size="submission")
     for split in splits:
         eval_dir = folder / split
         if (eval_dir / RESULT_FILE).exists():

@@ -94,8 +94,8 @@ def subset_split(dataset: Any, subset: str | None, default_split: str) -> tuple[
 
 
 def check_fits(model: dict[str, Any], image_size: int, adapter: torch.nn.Module, dataset: Any, file: Path) -> None:
-    """A model reads only what it was built for: refuse another image size, or views or a modality
-    the dataset lacks, in one line naming both sides."""
+    """A model reads only what it was built for: refuse another image size, or views the dataset lacks,
+    in one line naming both sides (every dataset holds RGB and depth, docs/data.md)."""
     if tuple(dataset.image_size) != (image_size, image_size):
         h, w = dataset.image_size
         raise BenchmarkError(f"{file} was trained at {image_size}x{image_size} px, but dataset {dataset.name!r} has "
@@ -105,8 +105,6 @@ def check_fits(model: dict[str, Any], image_size: int, adapter: torch.nn.Module,
     if missing:
         raise BenchmarkError(f"{file} reads view(s) {', '.join(missing)}, which dataset {dataset.name!r} lacks "
                              f"(it has {', '.join(have) or 'none'})")
-    if adapter.modality == "depth" and getattr(dataset, "depth", None) is None:
-        raise BenchmarkError(f"{file} reads depth, which dataset {dataset.name!r} lacks")
 
 
 def evaluation_dir(spec: EvaluationSpec, model: dict[str, Any], checkpoint_sha: str, data_name: str,

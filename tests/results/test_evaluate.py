@@ -148,3 +148,29 @@ def test_figures_draw_from_a_shipped_model_through_its_evaluation(capsys, tiny_d
     main(["figures", f"checkpoint={out[-1]}", f"paths.data={tiny_data_root}", f"out={tmp_path / 'fig'}", "samples=2"])
     pictures = [Path(p) for p in capsys.readouterr().out.split()]
     assert pictures and all(p.suffix == ".png" and p.is_file() for p in pictures)
+
+
+def test_views_the_dataset_lacks_are_refused(tiny_data_root: Path) -> None:
+    """A model reading a view a dataset does not hold (a release with fewer cameras) names both sides."""
+    import dataclasses
+
+    from benchmark.errors import BenchmarkError
+    from benchmark.eval.checkpoint import load_model
+    from benchmark.eval.transfer import check_fits
+
+    adapter, ckpt = load_model(ROOT_3D_ST)
+    dataset = open_dataset(tiny_data_root / "synth_tiny")
+    fewer = dataclasses.replace(dataset, meta={**dataset.meta, "views": ["head"]})
+    with pytest.raises(BenchmarkError, match=r"reads view\(s\) pelvis, which dataset 'synth_tiny' lacks \(it has head\)"):
+        check_fits(dict(ckpt["model"]), int(ckpt["image_size"]), adapter, fewer, ROOT_3D_ST)
+
+
+def test_a_damaged_record_beside_the_predictions_is_named(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
+    """The dataset is read from the record beside the predictions through the validated reader."""
+    out = _evaluate(capsys, str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                    f"paths.runs={tmp_path}")
+    record = Path(out[-1]) / "evaluation.json"
+    damaged = json.loads(record.read_text())
+    del damaged["subset"]
+    record.write_text(json.dumps(damaged))
+    cli_fails(capsys, ["score", out[-1], f"paths.data={tiny_data_root}"], f"{record}: missing field(s) subset")

@@ -53,6 +53,8 @@ def test_a_bundle_is_scored_into_a_result_and_ranked(bundle, capsys, tmp_path, t
     (lambda m: m.update(name="../up"), "submission.json name='../up': must be one folder name"),
     (lambda m: m.update(modality="ir"), "unknown submission.json modality 'ir'"),
     (lambda m: m.update(num_parameters=-1), "num_parameters must be an integer >= 0, got -1"),
+    (lambda m: m.update(map="yes"), "map must be true or false, got 'yes'"),
+    (lambda m: m.update(views="elbow"), "elbow"),
 ])
 def test_bad_metadata_is_one_line(edit, message, bundle, capsys, tmp_path, tiny_data_root):
     out, _, _ = bundle
@@ -76,3 +78,13 @@ def test_predictions_for_other_windows_are_refused(bundle, capsys, tmp_path, tin
     empty.mkdir()
     (empty / "submission.json").write_text(json.dumps(META))
     cli_fails(capsys, ["submit", str(empty), f"paths.data={tiny_data_root}"], "holds no predictions: expected")
+
+
+def test_a_bundle_that_is_no_bundle_is_one_line(capsys, tmp_path, tiny_data_root):
+    args = [f"paths.data={tiny_data_root}", f"paths.runs={tmp_path / 'runs'}"]
+    cli_fails(capsys, ["submit", str(tmp_path / "nowhere"), *args], "is not a folder (it holds submission.json")
+    (tmp_path / "b").mkdir()
+    cli_fails(capsys, ["submit", str(tmp_path / "b"), *args], "has no submission.json")
+    (tmp_path / "b" / "submission.json").write_text("{not json")
+    cli_fails(capsys, ["submit", str(tmp_path / "b"), *args], "submission.json: not valid JSON")
+    cli_fails(capsys, ["submit", *args], "submit needs a bundle folder")
