@@ -52,9 +52,9 @@ commands:
 COMMAND_KEYS: dict[str, tuple[str, ...]] = {
     "run": ("model=<adapter>", "split=unseen_motions|unseen_scenes", "data=<tier>", "protocol=cpu|paper|smoke|...",
             "seed", "resume", "experiment=paper_table1|paper_table2", "workers", "trainer.*", "bootstrap.*",
-            "paths.data", "paths.runs"),
+            "joint_decision=val|fixed", "paths.data", "paths.runs"),
     "evaluate": ("MODEL (a run folder or <row>.model.pt)", "data=<dataset>", "subset=<subset>|all", "out=DIR",
-                 "bootstrap.*", "protocol.eval_batch_size", "paths.data", "paths.runs"),
+                 "bootstrap.*", "joint_decision=val|fixed", "protocol.eval_batch_size", "paths.data", "paths.runs"),
     "submit": ("BUNDLE (submission.json + <split>.parquet)", "bootstrap.*", "paths.data", "paths.runs"),
     "generate": ("data=<tier>", "workers", "shard=k/n", "merge=true", "paths.data"),
     "verify": ("data=<tier>", "paths.data"),

@@ -272,6 +272,7 @@ SETTINGS: dict[str, Check] = {
     "stride_frames": integer(1, none=True),
     "bootstrap.replicates": integer(0), "bootstrap.seed": integer(0, MAX_SEED),
     "bootstrap.unit": choice(("auto", "sequence", "scene")),
+    "joint_decision": choice(("val", "fixed")),
     "profile.batch_size": integer(1), "profile.steps": integer(1), "profile.device": choice(("auto", "cpu", "cuda")),
     "size": lambda v: choice(_sizes(), none=True)(v),
     "model.views": views, "model.modality": choice(("rgb", "depth")), "model.map": boolean,

@@ -5,6 +5,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bench=".venv/bin/copilot-bench"
-"$bench" run experiment=paper_table1 data=synth_small protocol=cpu "$@"
-"$bench" run experiment=paper_table2 data=synth_small protocol=cpu "$@"
+"$bench" run experiment=paper_table1 data=synth_small protocol=cpu joint_decision=fixed "$@"
+"$bench" run experiment=paper_table2 data=synth_small protocol=cpu joint_decision=fixed "$@"
 "$bench" tables

@@ -39,6 +39,10 @@ avoid: {delta_deg: 5.0, threshold: 0.5, max_sequences: null, figures: 6, subset:
 # `scene` (scenes, then the sequences within each drawn scene) or `auto` (scenes on the unseen-scenes
 # test subset of a v2 split, sequences elsewhere; docs/metrics.md).
 bootstrap: {replicates: 1000, seed: 0, unit: auto}
+# How a trained model turns joint probabilities into named joints (docs/metrics.md, "The joint
+# decision"): `val` fits one threshold per joint on the val subset once per training
+# (decision.json beside model.pt) and applies it to every evaluation; `fixed` keeps 0.5.
+joint_decision: val
 size: null           # profile: adapter size (cpu | paper | tiny); null uses the model config's
 profile: {batch_size: 8, steps: 5, device: auto}
 

@@ -21,7 +21,8 @@ from tqdm.auto import tqdm
 from benchmark.atomic import atomic_write_bytes, reserved_memmap
 from benchmark.constants import NUM_JOINTS, SPLIT_TEST_SUBSET
 from benchmark.eval.context import DataContext, adapter_name, model_config, split_name, window_loader
-from benchmark.results.runs import CHECKPOINT_FROM_EVAL, CONFIG_FILE, RunPaths
+from benchmark.eval.decision import FIXED, JointDecision, decision_setting
+from benchmark.results.runs import CHECKPOINT_FROM_EVAL, CONFIG_FILE, DECISION_NAME, RunPaths
 
 
 def model_provenance(model: Mapping[str, Any]) -> dict[str, Any]:
@@ -78,24 +79,27 @@ def resolve_unit(setting: str, *, subset: str, split: Any) -> str:
 def run_settings(cfg: DictConfig) -> dict[str, Any]:
     """The resolved settings a result depends on besides its folder's name: the whole protocol, the
     model config (protocol size filled in) and the code that builds it (``registry.adapter_code``),
-    the trainer settings that change numbers, the seed and the bootstrap."""
+    the trainer settings that change numbers, the seed, the bootstrap and the joint decision rule."""
     protocol = OmegaConf.to_container(cfg.protocol, resolve=True)
     bootstrap = cfg.get("bootstrap")  # absent from a config.yaml older than the bootstrap settings
     from benchmark.registry import adapter_code
 
     model = model_config(cfg)
     return {"protocol": protocol, "model": model, "adapter_code": adapter_code(model), "trainer": trainer_settings(cfg),
-            "seed": cfg.get("seed"),
+            "seed": cfg.get("seed"), "joint_decision": decision_setting(cfg.get("joint_decision")),
             "bootstrap": None if bootstrap is None else {"unit": "sequence",
                                                          **OmegaConf.to_container(bootstrap, resolve=True)}}
 
 
-def artifact_hashes(eval_dir: Path) -> dict[str, dict[str, str]]:
-    """The predictions and weights behind a result, by path relative to it and sha256."""
+def artifact_hashes(eval_dir: Path, *, decision: JointDecision) -> dict[str, dict[str, str]]:
+    """The predictions, weights and (where one was applied) fitted joint decision behind a result, by
+    path relative to it and sha256."""
     from benchmark.atomic import sha256_file
     from benchmark.results.scoring import PREDICTIONS_FILE
 
     files = {"predictions": PREDICTIONS_FILE, "model": CHECKPOINT_FROM_EVAL}
+    if decision.rule != "fixed":
+        files["decision"] = f"../{DECISION_NAME}"
     return {k: {"file": f, "sha256": sha256_file(eval_dir / f)} for k, f in files.items() if (eval_dir / f).is_file()}
 
 
@@ -149,6 +153,26 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
     return predictions, kl
 
 
+def joint_decision_for(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module) -> JointDecision:
+    """The training's joint decision under ``joint_decision``: read from its ``decision.json``, or
+    fitted on its val subset (predicted once) and written there (benchmark.eval.decision)."""
+    from benchmark.atomic import sha256_file
+    from benchmark.eval.decision import fit_decision, read_decision, write_decision
+
+    if decision_setting(cfg.get("joint_decision")) == "fixed":
+        return FIXED
+    checkpoint_sha = sha256_file(paths.checkpoint)
+    if paths.decision.is_file():
+        return read_decision(paths.decision, checkpoint_sha256=checkpoint_sha)
+    loader = window_loader(context, "val", adapter, cfg, batch_size=int(cfg.protocol.eval_batch_size), shuffle=False)
+    predictions, _ = predict(adapter, loader, maps_path=None, desc="fit the joint decision on val")
+    decision = fit_decision(predictions, loader.dataset.labels_frame(), checkpoint_sha256=checkpoint_sha,
+                            fitted_on={"dataset": context.dataset.name, "subset": "val",
+                                       "split_sha256": context.split.sha256})
+    write_decision(decision, paths.decision)
+    return decision
+
+
 def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module,
                        train_record: Mapping[str, Any], *, eval_started: float) -> Path:
     from benchmark.results.provenance import provenance
@@ -157,11 +181,13 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
 
     subset = SPLIT_TEST_SUBSET[split_name(cfg)]
     eval_dir = paths.eval_dir
+    decision = joint_decision_for(cfg, paths, context, adapter)
     eval_dir.mkdir(parents=True, exist_ok=True)
     loader = window_loader(context, subset, adapter, cfg, batch_size=int(cfg.protocol.eval_batch_size), shuffle=False)
     tmp_maps = eval_dir / ".maps.npy.tmp"
     predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
                               desc=f"evaluate {subset}")
+    predictions = decision.apply(predictions)
     labels = loader.dataset.labels_frame()
     scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed),
                    unit=bootstrap_unit(cfg, subset=subset, split=context.split))
@@ -190,7 +216,8 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
         "training": {k: train_record.get(k)
                      for k in ("best_epoch", "best_val_loss", "epochs", "train_samples", "convergence", "init",
                                "resumed_at_epochs")},
-        "artifacts": artifact_hashes(eval_dir),
+        "artifacts": artifact_hashes(eval_dir, decision=decision),
+        "decision": decision.to_dict(),
         "settings": run_settings(cfg),
     }
     write_result(validate_result(result, source=str(paths.result)), paths.result)

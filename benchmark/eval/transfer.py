@@ -25,6 +25,7 @@ from omegaconf import DictConfig
 from benchmark.atomic import sha256_file
 from benchmark.constants import SPLIT_TEST_SUBSET, SUBSETS
 from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.eval.decision import FIXED, decision_for_checkpoint, decision_setting
 from benchmark.results.evaluation import EVALUATION_FILE, EvaluationRecord
 
 #: The folder under ``paths.runs`` that holds evaluations (never collected by ``tables``).
@@ -45,6 +46,7 @@ class EvaluationSpec:
     replicates: int
     bootstrap_seed: int
     bootstrap_unit: str
+    joint_decision: str          # ``val``: apply the decision that travels with the checkpoint
 
 
 def spec_from_config(cfg: DictConfig) -> EvaluationSpec:
@@ -59,7 +61,8 @@ def spec_from_config(cfg: DictConfig) -> EvaluationSpec:
         out_dir=None if not cfg.out else Path(str(cfg.out)), runs=Path(str(cfg.paths.runs)),
         eval_batch_size=int(cfg.protocol.eval_batch_size), heatmap_sigma=float(cfg.protocol.heatmap_sigma),
         replicates=int(cfg.bootstrap.replicates), bootstrap_seed=int(cfg.bootstrap.seed),
-        bootstrap_unit=str(cfg.bootstrap.unit))   # resolved per subset in evaluate_checkpoint
+        bootstrap_unit=str(cfg.bootstrap.unit),   # resolved per subset in evaluate_checkpoint
+        joint_decision=decision_setting(cfg.get("joint_decision")))
 
 
 def open_for_evaluation(folder: Path) -> Any:
@@ -120,7 +123,8 @@ def evaluation_dir(spec: EvaluationSpec, model: dict[str, Any], checkpoint_sha: 
 def _inputs(record: dict[str, Any]) -> dict[str, Any]:
     """What an evaluation's numbers depend on (the checkpoint by its bytes, not the path it was given as)."""
     return {"checkpoint": record["checkpoint"]["sha256"], "data": record["data"], "subset": record["subset"],
-            "heatmap_sigma": record["heatmap_sigma"], "bootstrap": record["bootstrap"]}
+            "heatmap_sigma": record["heatmap_sigma"], "bootstrap": record["bootstrap"],
+            "decision": record.get("decision") or {}}
 
 
 def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, bool]:
@@ -145,6 +149,8 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
     check_fits(model, int(ckpt["image_size"]), adapter, dataset, file)
     subset, split = subset_split(dataset, spec.subset, spec.default_split)
     unit = resolve_unit(spec.bootstrap_unit, subset=subset, split=split)
+    decision = (decision_for_checkpoint(file, checkpoint_sha256=checkpoint_sha) if spec.joint_decision == "val"
+                else FIXED)
     out = evaluation_dir(spec, model, checkpoint_sha, dataset.name, subset)
     data = WindowDataset(dataset, split, subset, views=list(adapter.views), modality=adapter.modality,
                          heatmap_sigma=spec.heatmap_sigma)
@@ -164,6 +170,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
                    "split_sha256": split.sha256},
         "heatmap_sigma": spec.heatmap_sigma,
         "bootstrap": {"replicates": spec.replicates, "seed": spec.bootstrap_seed, "unit": unit},
+        "decision": decision.to_dict(),
     }
     record_path = out / EVALUATION_FILE
     if record_path.exists():
@@ -181,6 +188,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         tmp_maps = out / f".{MAPS_FILE}.tmp"
         predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
                                   desc=f"evaluate {dataset.name}/{subset}")
+        predictions = decision.apply(predictions)
         scores = score(data.labels_frame(), predictions, kl=kl, n_boot=spec.replicates, seed=spec.bootstrap_seed,
                        unit=unit)
         write_predictions(out, predictions)

@@ -69,6 +69,8 @@ class EvaluationRecord:
     provenance: Provenance
     eval_wall_s: float
     artifacts: dict[str, Any] = field(default_factory=dict)
+    #: The joint decision applied (benchmark.eval.decision); empty in older records (0.5).
+    decision: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -7,6 +7,7 @@ only the test subset differs)::
 
     <runs>/<data>/<protocol>/<model-key>[-init<sha8>]-seed<k>/   the training (RunPaths.train_dir)
         model.pt  train.json  config.yaml  checkpoints/{best,last}.ckpt  logs/  curves.png
+        decision.json                                             the joint thresholds fitted on val
         <split>/                                                  one evaluation (RunPaths.eval_dir)
             config.yaml  predictions.parquet  maps.npy  result.json (written last)
 """
@@ -23,6 +24,12 @@ from typing import Any
 CHECKPOINT_NAME = "model.pt"
 #: The checkpoint as a ``result.json`` names it: relative to its evaluation folder, one level below.
 CHECKPOINT_FROM_EVAL = f"../{CHECKPOINT_NAME}"
+#: The model's joint decision (per-joint thresholds fitted on val, benchmark.eval.decision), beside model.pt.
+DECISION_NAME = "decision.json"
+#: Published name of each artifact beside ``<row-key>__<split>.json`` on a board (the model and its
+#: decision are per training, so both splits of a row share one file).
+ARTIFACT_NAMES = {"predictions": "{row}__{split}.predictions.parquet", "model": "{row}.model.pt",
+                  "decision": "{row}.decision.json"}
 #: A training's record; written last, so its presence marks the training finished.
 TRAIN_RECORD = "train.json"
 #: The resolved config beside a training and beside each evaluation.
@@ -76,6 +83,10 @@ class RunPaths:
         return self.train_dir / CHECKPOINT_NAME
 
     @property
+    def decision(self) -> Path:
+        return self.train_dir / DECISION_NAME
+
+    @property
     def train_record(self) -> Path:
         return self.train_dir / TRAIN_RECORD
 
@@ -86,3 +97,13 @@ class RunPaths:
     @property
     def last_checkpoint(self) -> Path:
         return self.checkpoints / f"{LAST_CHECKPOINT}.ckpt"
+
+
+def decision_beside(checkpoint: Path) -> Path:
+    """Where a checkpoint's decision file lives: ``decision.json`` beside a run's ``model.pt``, or
+    ``<row>.decision.json`` beside a published ``<row>.model.pt``."""
+    published_model = ARTIFACT_NAMES["model"].format(row="")
+    if checkpoint.name != CHECKPOINT_NAME and checkpoint.name.endswith(published_model):
+        row = checkpoint.name[: -len(published_model)]
+        return checkpoint.with_name(ARTIFACT_NAMES["decision"].format(row=row))
+    return checkpoint.with_name(DECISION_NAME)

@@ -111,6 +111,9 @@ class ResultRecord:
     #: The resolved settings the result depends on besides its run folder's name (protocol, model,
     #: seed, bootstrap): a finished result is reused only under equal ones. Empty in older results.
     settings: dict[str, Any] = field(default_factory=dict)
+    #: The joint decision applied to the predictions (benchmark.eval.decision: rule, per-joint
+    #: thresholds, the checkpoint and val subset they were fitted on). Empty in older results (0.5).
+    decision: dict[str, Any] = field(default_factory=dict)
     #: Where the record was read from (not serialised); names the file in table errors.
     source: str = field(default="<memory>", compare=False)
 

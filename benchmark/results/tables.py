@@ -32,7 +32,7 @@ from benchmark.constants import SPLIT_SHORT, SPLIT_TITLE
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import PERCENT, metric_info
 from benchmark.results import forest, html, plots
-from benchmark.results.runs import row_key
+from benchmark.results.runs import ARTIFACT_NAMES, row_key
 from benchmark.results.schema import RESULT_FILE, SPLITS, ResultRecord, load_result
 
 PAPER_REFERENCE = "paper_reference.csv"
@@ -243,9 +243,6 @@ def publish_results(result_files: Sequence[Path], leaderboard_root: Path) -> lis
     return [_publish(r, leaderboard_root) for r in records]
 
 
-#: Published name of each artifact beside ``<row-key>__<split>.json`` (the model is per training,
-#: so both splits of a row share one file).
-ARTIFACT_NAMES = {"predictions": "{row}__{split}.predictions.parquet", "model": "{row}.model.pt"}
 
 
 def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:

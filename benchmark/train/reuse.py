@@ -16,6 +16,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark.errors import BenchmarkError
+from benchmark.eval.decision import LEGACY_DECISION
 from benchmark.eval.evaluate import run_settings
 
 #: Shown per differing key; a differing protocol section lists its own keys instead.
@@ -78,6 +79,7 @@ def check_result_reusable(cfg: DictConfig, eval_dir: Path, record: Any) -> None:
         recorded = run_settings(stored)
     if isinstance(recorded.get("bootstrap"), Mapping):   # recorded before the unit was a setting: sequences
         recorded = {**recorded, "bootstrap": {"unit": "sequence", **recorded["bootstrap"]}}
+    recorded = {"joint_decision": LEGACY_DECISION, **recorded}   # recorded before the decision existed: 0.5
     diffs = differences(recorded, run_settings(cfg))
     try:
         split = find_split(str(cfg.data.name), resolve_data_root(cfg.paths.data) / str(cfg.data.name))

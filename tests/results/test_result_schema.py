@@ -19,7 +19,7 @@ def test_round_trip(tmp_path: Path) -> None:
     path = write_result(record, tmp_path / "result.json")
     again = load_result(path)
     assert again == record and again.source == str(path)
-    assert json.loads(path.read_text()) == {**result_dict(), "training": {}, "artifacts": {}, "settings": {}}
+    assert json.loads(path.read_text()) == {**result_dict(), "training": {}, "artifacts": {}, "settings": {}, "decision": {}}
     assert path.read_text() == again.to_json()
 
 
