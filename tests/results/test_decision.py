@@ -117,6 +117,16 @@ def test_run_fits_the_decision_once_and_every_evaluation_applies_it(capsys, tiny
     cli_fails(capsys, ["run", "model=copilot_3d_st", "data=synth_tiny", "joint_decision=best"],
               "joint_decision='best'", "val, fixed")
 
+    # The board publishes the decision beside the model, and `evaluate` of the published model applies it.
+    main(["tables", f"paths.runs={runs}", f"out={tmp_path / 'board'}"])
+    capsys.readouterr()
+    published = tmp_path / "board" / "synth_tiny" / "smoke" / "results"
+    assert json.loads((published / "copilot_3d_st-root-rgb-map.decision.json").read_text()) == decision
+    main(["evaluate", str(published / "copilot_3d_st-root-rgb-map.model.pt"), "data=synth_tiny", "subset=all",
+          f"paths.data={tiny_data_root}", f"out={tmp_path / 'shipped'}", "bootstrap.replicates=20"])
+    capsys.readouterr()
+    assert load_evaluation(tmp_path / "shipped" / "evaluation.json").decision == decision
+
     # A decision that names every joint is applied by `evaluate` to the predictions it writes.
     low = JointDecision(rule="val", thresholds=(0.02,) * 10, checkpoint_sha256=decision["checkpoint_sha256"])
     (training / "decision.json").write_text(json.dumps(low.to_dict()))

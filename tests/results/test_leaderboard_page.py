@@ -52,9 +52,9 @@ def test_page_is_self_contained_and_every_link_resolves(rebuilt: tuple[Path, lis
                                                  "reliability_unseen_motions.png"}
     for link in links:
         assert (board / link).is_file(), link
-    for spec in TABLES:
-        assert f'id="synth_small-cpu-{spec.name}-table"' in page
-    assert page.count('<table class="sortable"') == len(TABLES)
+    for name in (*(spec.name for spec in TABLES), "claims"):
+        assert f'id="synth_small-cpu-{name}-table"' in page
+    assert page.count('<table class="sortable"') == len(TABLES) + 1     # every table, and the claims
     first = json.loads(collect_results([board])[0].read_text())
     for value in (*(first["data"][k] for k in ("dataset_hash", "labels_hash", "frames_hash")), first["split"]["sha256"]):
         assert value in page, value
