@@ -57,3 +57,27 @@ def test_tables_write_the_claims_from_result_files(tmp_path: Path) -> None:
     assert "\\begin{tabular}" in (folder / "claims.tex").read_text()
     page = html.unescape((tmp_path / "out" / "index.html").read_text())
     assert "The paper's claims: paired differences" in page and "1 of 5 reproduced (Depth > RGB)" in page
+    readme = (folder / "README.md").read_text()
+    assert readme.startswith("# Board: synth-tiny / protocol cpu") and "do not edit" in readme
+    assert (folder / "headline.md").read_text() in readme and (folder / "claims.md").read_text() in readme
+    for name in ("table1.md", "claims.csv", "forest_col_acc.png"):
+        assert f"- [{name}]({name})" in readme and (folder / name).is_file()
+
+
+
+def test_the_preamble_names_what_each_split_resampled(tmp_path: Path) -> None:
+    """A v2 board resamples scenes on unseen scenes: its tables must not say "sequence-bootstrap"."""
+    import json
+
+    paths = []
+    for split, unit in (("unseen_motions", "sequence"), ("unseen_scenes", "scene")):
+        d = json.loads(_record(_predictions(0, 0.5), model="time2col", views="root", split=split).to_json())
+        if unit != "sequence":
+            d["curves"]["bootstrap"]["unit"] = unit
+        path = tmp_path / "runs" / split / "result.json"
+        path.parent.mkdir(parents=True)
+        path.write_text(json.dumps(d))
+        paths.append(path)
+    build_tables(paths, tmp_path / "out")
+    text = (tmp_path / "out" / "synth-tiny" / "cpu" / "table1.md").read_text()
+    assert "[95 % bootstrap interval; resampled: M sequences, M&S scenes, then sequences within them]" in text
