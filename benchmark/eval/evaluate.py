@@ -92,12 +92,12 @@ def run_settings(cfg: DictConfig) -> dict[str, Any]:
 
 
 def artifact_hashes(eval_dir: Path, *, decision: JointDecision) -> dict[str, dict[str, str]]:
-    """The predictions, weights and (where one was applied) fitted joint decision behind a result, by
-    path relative to it and sha256."""
+    """The predictions, their KL terms (a model with maps), the weights and (where one was applied) the
+    fitted joint decision behind a result, by path relative to it and sha256."""
     from benchmark.atomic import sha256_file
-    from benchmark.results.scoring import PREDICTIONS_FILE
+    from benchmark.results.scoring import KL_TERMS_FILE, PREDICTIONS_FILE
 
-    files = {"predictions": PREDICTIONS_FILE, "model": CHECKPOINT_FROM_EVAL}
+    files = {"predictions": PREDICTIONS_FILE, "model": CHECKPOINT_FROM_EVAL, "kl_terms": KL_TERMS_FILE}
     if decision.rule != "fixed":
         files["decision"] = f"../{DECISION_NAME}"
     return {k: {"file": f, "sha256": sha256_file(eval_dir / f)} for k, f in files.items() if (eval_dir / f).is_file()}
@@ -177,7 +177,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
                        train_record: Mapping[str, Any], *, eval_started: float) -> Path:
     from benchmark.results.provenance import provenance
     from benchmark.results.schema import SCHEMA_VERSION, validate_result, write_result
-    from benchmark.results.scoring import score, write_predictions
+    from benchmark.results.scoring import score, write_kl_terms, write_predictions
 
     subset = SPLIT_TEST_SUBSET[split_name(cfg)]
     eval_dir = paths.eval_dir
@@ -192,6 +192,8 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
     scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed),
                    unit=bootstrap_unit(cfg, subset=subset, split=context.split))
     write_predictions(eval_dir, predictions)
+    if kl is not None:
+        write_kl_terms(eval_dir, list(predictions["sample_id"]), kl)
     if tmp_maps.exists():
         os.replace(tmp_maps, eval_dir / "maps.npy")
     atomic_write_bytes(eval_dir / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True).encode())

@@ -125,7 +125,7 @@ def score_command(cfg: DictConfig) -> str:
     if not cfg.predictions:
         raise BenchmarkError("score needs a predictions file: score PREDICTIONS split=... [data=...]")
     path, predictions, maps, labels, data = load_predictions(cfg, cfg.predictions)
-    kl = None if maps is None else kl_from_maps(data, maps, predictions.index.to_numpy())
+    kl, kl_note = _kl(path, predictions, maps, data)
     # load_predictions validated and ordered the predictions: score the arrays without aligning again.
     unit = bootstrap_unit(cfg, subset=data.subset, split=data.split)
     scores = evaluate(label_arrays(labels, unit=unit), prediction_arrays(predictions, kl=kl),
@@ -138,7 +138,22 @@ def score_command(cfg: DictConfig) -> str:
 
         write_once_json(Path(cfg.out), payload)
     lines = [f"{k:<16} {format_metric(v)}" for k, v in scores.metrics.items()]
-    return "\n".join([f"scored {path} on {cfg.data.name}/{where}: {scores.counts}", *lines])
+    return "\n".join([f"scored {path} on {cfg.data.name}/{where}: {scores.counts}", *kl_note, *lines])
+
+
+def _kl(path: Path, predictions: pd.DataFrame, maps: np.ndarray | None, data) -> tuple[object, list[str]]:
+    """The per-window KL terms to score: recomputed from the maps beside the predictions, or else read
+    from the KL terms file an evaluation wrote beside them (a board ships that, not its maps); a line
+    saying so in the second case, since those terms are the run's record, not recomputed here."""
+    from benchmark.results.scoring import kl_terms_file, read_kl_terms
+
+    if maps is not None:
+        return kl_from_maps(data, maps, predictions.index.to_numpy()), []
+    file = kl_terms_file(path)
+    if not file.is_file():
+        return None, []
+    return (read_kl_terms(file, list(predictions["sample_id"])),
+            [f"note: kl from the per-window terms recorded in {file} (no maps beside the predictions)"])
 
 
 def compare_command(cfg: DictConfig) -> str:

@@ -138,7 +138,14 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
     from benchmark.eval.evaluate import data_provenance, model_provenance, predict, resolve_unit
     from benchmark.results.evaluation import load_evaluation, validate_evaluation, write_evaluation
     from benchmark.results.provenance import provenance
-    from benchmark.results.scoring import MAPS_FILE, PREDICTIONS_FILE, score, write_predictions
+    from benchmark.results.scoring import (
+        KL_TERMS_FILE,
+        MAPS_FILE,
+        PREDICTIONS_FILE,
+        score,
+        write_kl_terms,
+        write_predictions,
+    )
 
     started = time.perf_counter()
     file = resolve_checkpoint(spec.checkpoint)
@@ -192,9 +199,12 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         scores = score(data.labels_frame(), predictions, kl=kl, n_boot=spec.replicates, seed=spec.bootstrap_seed,
                        unit=unit)
         write_predictions(out, predictions)
+        if kl is not None:
+            write_kl_terms(out, list(predictions["sample_id"]), kl)
         if tmp_maps.exists():
             os.replace(tmp_maps, out / MAPS_FILE)
-        artifacts = {"predictions": {"file": PREDICTIONS_FILE, "sha256": sha256_file(out / PREDICTIONS_FILE)}}
+        artifacts = {k: {"file": f, "sha256": sha256_file(out / f)}
+                     for k, f in (("predictions", PREDICTIONS_FILE), ("kl_terms", KL_TERMS_FILE)) if (out / f).is_file()}
         record = validate_evaluation({
             **draft, "counts": scores.counts, "provenance": provenance(), "artifacts": artifacts,
             "metrics": {k: (None if v is None else v.to_dict()) for k, v in scores.metrics.items()},

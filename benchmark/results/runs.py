@@ -29,7 +29,7 @@ DECISION_NAME = "decision.json"
 #: Published name of each artifact beside ``<row-key>__<split>.json`` on a board (the model and its
 #: decision are per training, so both splits of a row share one file).
 ARTIFACT_NAMES = {"predictions": "{row}__{split}.predictions.parquet", "model": "{row}.model.pt",
-                  "decision": "{row}.decision.json"}
+                  "decision": "{row}.decision.json", "kl_terms": "{row}__{split}.predictions.kl_terms.parquet"}
 #: A training's record; written last, so its presence marks the training finished.
 TRAIN_RECORD = "train.json"
 #: The resolved config beside a training and beside each evaluation.

@@ -8,6 +8,7 @@ name, ``<name>.parquet``, has its maps in ``<name>.maps.npy``.
 from __future__ import annotations
 
 import dataclasses
+import io
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,6 +23,10 @@ from benchmark.results import replicates
 
 PREDICTIONS_FILE = "predictions.parquet"
 MAPS_FILE = "maps.npy"
+#: Per-window KL terms an evaluation computed from its maps (sum, count, uniform per window): small
+#: enough to ship where the maps (tens to hundreds of MB) are not, so ``score`` reproduces KL from them.
+KL_TERMS_FILE = "kl_terms.parquet"
+KL_TERM_COLUMNS = ("sample_id", "kl_sum", "kl_count", "kl_uniform")
 PREDICTION_COLUMNS: tuple[str, ...] = ("sample_id", "col_prob", "joint_prob")
 LABEL_COLUMNS: tuple[str, ...] = ("sample_id", "sequence_id", "col", "joint")
 #: A heatmap must sum to 1 within this (float16 storage loses ~3 decimal digits).
@@ -33,7 +38,7 @@ _EXAMPLES = 3
 _LENGTH = np.frompyfunc(len, 1, 1)
 
 __all__ = [
-    "LABEL_COLUMNS", "MAPS_FILE", "PREDICTIONS_FILE", "PREDICTION_COLUMNS", "Scores",
+    "KL_TERMS_FILE", "LABEL_COLUMNS", "MAPS_FILE", "PREDICTIONS_FILE", "PREDICTION_COLUMNS", "Scores",
     "label_arrays", "maps_file", "paired_bootstrap", "prediction_arrays", "predictions_file", "read_predictions",
     "score", "validate_predictions", "write_predictions",
 ]
@@ -284,6 +289,48 @@ def maps_file(predictions: Path) -> Path:
     if predictions.name == PREDICTIONS_FILE:
         return predictions.with_name(MAPS_FILE)
     return predictions.with_name(f"{predictions.stem}.{MAPS_FILE}")
+
+
+def kl_terms_file(predictions: Path) -> Path:
+    """Where the KL terms of a predictions file live, by :func:`maps_file`'s rule."""
+    if predictions.name == PREDICTIONS_FILE:
+        return predictions.with_name(KL_TERMS_FILE)
+    return predictions.with_name(f"{predictions.stem}.{KL_TERMS_FILE}")
+
+
+def write_kl_terms(folder: Path, sample_ids: list[str], kl: KLTerms) -> Path:
+    """``kl_terms.parquet`` into ``folder`` (one row per window, in the predictions' order)."""
+    from benchmark.atomic import atomic_write_bytes
+
+    table = pd.DataFrame({"sample_id": [str(i) for i in sample_ids], "kl_sum": kl.sum.astype(np.float64),
+                          "kl_count": kl.count.astype(np.int64), "kl_uniform": kl.uniform.astype(np.float64)})
+    buffer = io.BytesIO()
+    table.to_parquet(buffer, index=False)
+    path = folder / KL_TERMS_FILE
+    atomic_write_bytes(path, buffer.getvalue())
+    return path
+
+
+def read_kl_terms(file: Path, sample_ids: Sequence[str]) -> KLTerms:
+    """The KL terms of ``file`` in the order of ``sample_ids``; a file that lacks a window, holds a
+    foreign one, or has other columns or non-finite values is refused in one line."""
+    try:
+        table = pd.read_parquet(file)
+    except Exception as exc:  # pyarrow raises several unrelated types for damaged files
+        raise BenchmarkError(f"cannot read KL terms file {file}: {str(exc).splitlines()[0]}") from None
+    if list(table.columns) != list(KL_TERM_COLUMNS):
+        raise BenchmarkError(f"KL terms file {file} has columns {list(table.columns)}; expected {list(KL_TERM_COLUMNS)}")
+    table = table.set_index("sample_id")
+    ids = [str(i) for i in sample_ids]
+    if not table.index.is_unique or set(table.index) != set(ids):
+        missing = len(set(ids) - set(table.index))
+        raise BenchmarkError(f"KL terms file {file} does not hold the predictions' windows ({missing} missing, "
+                             f"{len(set(table.index) - set(ids))} foreign, {len(table) - table.index.nunique()} repeated)")
+    rows = table.loc[ids]
+    values = rows[["kl_sum", "kl_uniform"]].to_numpy(dtype=np.float64)
+    if not np.isfinite(values).all() or (rows["kl_count"].to_numpy() < 0).any():
+        raise BenchmarkError(f"KL terms file {file} holds non-finite sums or negative counts")
+    return KLTerms(sum=values[:, 0], count=rows["kl_count"].to_numpy(dtype=np.int64), uniform=values[:, 1])
 
 
 def read_predictions(path: Path, *, with_maps: bool = True) -> tuple[pd.DataFrame, np.ndarray | None]:
