@@ -30,6 +30,7 @@ commands:
   run              train (or reuse) and evaluate:  run model=<adapter> split=unseen_motions|unseen_scenes
   generate         build a synthetic dataset:      generate data=synth_small [workers=2] [shard=k/n] [merge=true]
   verify           re-hash a dataset's files:      verify data=<tier>
+  make-split       write a dataset's split file:   make-split data=<tier> [split_version=1|2]
   show             sample pictures:                show data=<tier> sample=<sample_id> [out=DIR]
   export-official  write the authors' layout:      export-official data=<tier> out=DIR
   import-official  read the authors' layout:       import-official DIR name=NAME
@@ -58,6 +59,7 @@ COMMAND_KEYS: dict[str, tuple[str, ...]] = {
     "submit": ("BUNDLE (submission.json + <split>.parquet)", "bootstrap.*", "paths.data", "paths.runs"),
     "generate": ("data=<tier>", "workers", "shard=k/n", "merge=true", "paths.data"),
     "verify": ("data=<tier>", "paths.data"),
+    "make-split": ("data=<tier or imported dataset>", "split_version=1|2 (null: the tier's)", "paths.data"),
     "show": ("data=<tier>", "sample=<sample_id>", "out=DIR", "paths.data"),
     "export-official": ("data=<tier>", "out=DIR", "paths.data"),
     "import-official": ("DIR", "name=NAME", "protocol.image_size", "paths.data"),
@@ -223,6 +225,14 @@ def _cmd_verify(cfg) -> None:
           f"(labels sha256 {ds.labels_sha256[:12]}, frames sha256 {ds.frames_sha256[:12]})")
 
 
+def _cmd_make_split(cfg) -> None:
+    from benchmark.data.splits import read_split, write_split
+
+    version = None if cfg.split_version is None else int(cfg.split_version)
+    path = write_split(_open(cfg), version=version)
+    print(f"wrote {path}: " + ", ".join(f"{k}={len(v)}" for k, v in read_split(path).subsets.items()))
+
+
 def _cmd_show(cfg) -> None:
     from benchmark.data.show import show_sample
 
@@ -322,7 +332,8 @@ def _lazy(module: str, attr: str) -> Callable:
 
 
 COMMANDS: dict[str, Callable] = {
-    "run": _cmd_run, "generate": _cmd_generate, "verify": _cmd_verify, "show": _cmd_show,
+    "run": _cmd_run, "generate": _cmd_generate, "verify": _cmd_verify, "make-split": _cmd_make_split,
+    "show": _cmd_show,
     "export-official": _cmd_export, "import-official": _cmd_import, "ls": _cmd_ls, "validate": _cmd_validate,
     "score": _cmd_score, "compare": _cmd_compare, "tables": _cmd_tables, "profile": _cmd_profile,
     "avoid": _lazy("benchmark.avoid.command", "avoid_command"),

@@ -236,6 +236,12 @@ def milestones(v: Any) -> str | None:
     return "must be an increasing list of epochs >= 1"
 
 
+def _split_versions() -> tuple[int, ...]:
+    from benchmark.data.splits import SPLIT_VERSIONS
+
+    return tuple(sorted(SPLIT_VERSIONS))
+
+
 def _sizes() -> tuple[str, ...]:
     from benchmark.registry import SIZES
 
@@ -268,7 +274,7 @@ SETTINGS: dict[str, Check] = {
     "seed": integer(0, MAX_SEED),
     "resume": boolean, "merge": boolean,
     "workers": integer(1), "shard": shard,
-    "samples": integer(1),
+    "samples": integer(1), "split_version": lambda v: choice(_split_versions(), none=True)(v),
     "stride_frames": integer(1, none=True),
     "bootstrap.replicates": integer(0), "bootstrap.seed": integer(0, MAX_SEED),
     "bootstrap.unit": choice(("auto", "sequence", "scene")),

@@ -33,6 +33,7 @@ video: null          # predict: a video file or folder
 what: adapters       # ls: adapters | datasets | splits | protocols | experiments
 stride_frames: null  # predict: steps between predictions at 30 Hz (null: 6, i.e. 5 Hz)
 samples: 4           # figures: windows to draw
+split_version: null  # make-split: the split version to write (null: the tier YAML's split_version, else 1)
 # avoid: closed-loop collision avoidance (docs/avoid.md)
 avoid: {delta_deg: 5.0, threshold: 0.5, max_sequences: null, figures: 6, subset: test}
 # The bootstrap behind every interval and paired test: what a replicate resamples is `sequence`,

@@ -19,11 +19,10 @@ dataset (a changed generator, another tier) fails loudly instead of silently mix
 
 Make or refresh a split after (re)generating a tier::
 
-    python -m benchmark.data.splits make synth_tiny [--data-root DIR] [--seed 0] [--version 1|2]
+    copilot-bench make-split data=synth_tiny [split_version=1|2] [paths.data=DIR]
 """
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 from dataclasses import dataclass
@@ -35,8 +34,8 @@ import numpy as np
 
 from benchmark.atomic import atomic_write_bytes
 from benchmark.constants import SUBSETS
-from benchmark.data.format import Dataset, open_dataset
-from benchmark.data.paths import check_not_corpus, load_tier_config, resolve_data_root, tier_names
+from benchmark.data.format import Dataset
+from benchmark.data.paths import check_not_corpus, load_tier_config, tier_names
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.sim.config import SIM_VERSION
 
@@ -166,7 +165,7 @@ def find_split(name: str, folder: Path) -> Split:
     own = _own(name, folder)
     if own is None:
         raise BenchmarkError(f"dataset {name!r} has no split: neither {folder / split_file_name(name)} nor a shipped "
-                             f"split; make one with `python -m benchmark.data.splits make {name}`")
+                             f"split; make one with `copilot-bench make-split data={name}`")
     return read_split(own)
 
 
@@ -193,7 +192,7 @@ def check_split_matches(split: Split, dataset: Dataset) -> None:
             f"split {split.path.name} (made for dataset {split.dataset_name!r}, labels sha256 "
             f"{split.labels_sha256[:12]}) does not match dataset {dataset.name!r} at {dataset.path} "
             f"(labels sha256 {dataset.labels_sha256[:12]}); regenerate the split with "
-            f"`python -m benchmark.data.splits make {dataset.name}`")
+            f"`copilot-bench make-split data={dataset.name}`")
     check_partition(split, dataset)
 
 
@@ -203,7 +202,7 @@ def check_partition(split: Split, dataset: Dataset) -> None:
     is exactly its recorded scenes, none of which appears in another subset."""
     def problem(text: str) -> BenchmarkError:
         return BenchmarkError(f"split {split.path}: {text}; restore the file or remake it with "
-                              f"`python -m benchmark.data.splits make {dataset.name}`")
+                              f"`copilot-bench make-split data={dataset.name}`")
 
     scene_of = dict(zip(dataset.sequences["sequence_id"], dataset.sequences["scene_id"]))
     listed = {s: name for name, ids in split.subsets.items() for s in ids}
@@ -305,24 +304,3 @@ def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | No
     path = folder / (tier_split_file_name if tier else split_file_name)(dataset.name, version)
     atomic_write_bytes(path, (json.dumps(make_split(dataset, seed, version), indent=1) + "\n").encode())
     return path
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m benchmark.data.splits")
-    sub = parser.add_subparsers(dest="cmd", required=True)
-    mk = sub.add_parser("make", help="write splits/<tier>.sim<N>.v1.json (an imported dataset: <name>.v1.json "
-                                     "in its folder)")
-    mk.add_argument("tier")
-    mk.add_argument("--data-root", default=None)
-    mk.add_argument("--seed", type=int, default=DEFAULT_SEED)
-    mk.add_argument("--version", type=int, default=None, choices=sorted(SPLIT_VERSIONS),
-                    help="split version (default: the tier YAML's split_version, else 1)")
-    args = parser.parse_args(argv)
-    ds = open_dataset(resolve_data_root(args.data_root) / args.tier)
-    path = write_split(ds, seed=args.seed, version=args.version)
-    split = read_split(path)
-    print(f"wrote {path}: " + ", ".join(f"{k}={len(v)}" for k, v in split.subsets.items()))
-
-
-if __name__ == "__main__":
-    main()

@@ -50,7 +50,7 @@ def test_sequences_without_windows_are_left_out(fake_dataset: Dataset) -> None:
 def test_dataset_without_a_split_says_how_to_make_one(fake_dataset: Dataset, tmp_path: Path) -> None:
     moved = dataclasses.replace(fake_dataset, path=tmp_path)
     with pytest.raises(BenchmarkError, match=rf"dataset 'fake_tiny' has no split: neither {tmp_path}/fake_tiny.v1.json"
-                                             r".*python -m benchmark.data.splits make fake_tiny"):
+                                             r".*copilot-bench make-split data=fake_tiny"):
         split_for_dataset(moved)
     assert write_split(moved) == tmp_path / "fake_tiny.v1.json"     # not a shipped tier: its own folder
     assert split_for_dataset(moved).path == tmp_path / "fake_tiny.v1.json"
@@ -214,3 +214,20 @@ def test_a_tier_names_the_version_its_split_is_made_at() -> None:
     assert splits.tier_split_version("synth_small") == 1
     assert splits.tier_split_version("synth_scenes") == 2
     assert splits.tier_split_version("an_imported_dataset") == 1
+
+
+def test_make_split_is_a_command(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
+    """`copilot-bench make-split` writes an imported dataset's split into its folder, at the version asked."""
+    from benchmark.cli import main
+    from tests.cli_helpers import cli_fails
+
+    export, data = tmp_path / "release", tmp_path / "data"
+    main(["export-official", "data=synth_tiny", f"paths.data={tiny_data_root}", f"out={export}"])
+    main(["import-official", str(export), "name=imported", f"paths.data={data}"])
+    capsys.readouterr()
+    main(["make-split", "data=imported", f"paths.data={data}", "split_version=2"])
+    out = capsys.readouterr().out.strip()
+    assert out.startswith(f"wrote {data / 'imported' / 'imported.v2.json'}: train=") and "val=" in out
+    assert read_split(data / "imported" / "imported.v2.json").version == 2
+    cli_fails(capsys, ["make-split", "data=imported", f"paths.data={data}", "split_version=3"],
+              "split_version=3", "1, 2")

@@ -8,7 +8,7 @@ defaults:
 name: synth_scenes
 # What generating it took, measured (`run` says so before it generates).
 expected: "5.1 GB, 8 min 39 s at 2 workers on a 2-core AMD EPYC"
-# The split version `python -m benchmark.data.splits make` writes (benchmark/data/splits.py): v2, val made of whole scenes.
+# The split version `copilot-bench make-split` writes (benchmark/data/splits.py): v2, val made of whole scenes.
 split_version: 2
 generator:
   name: synth_scenes
