@@ -384,7 +384,7 @@ def validate_command(cfg: DictConfig) -> str:
     from benchmark.eval.context import build_adapter_for
     from benchmark.profiling import parameter_count
     from benchmark.train.module import check_optim_names
-    from benchmark.train.runner import run_paths
+    from benchmark.train.runner import resolve_run
 
     check_not_corpus(cfg.data)
     if cfg.data.get("kind") == "synth":
@@ -397,7 +397,7 @@ def validate_command(cfg: DictConfig) -> str:
     dry_run(adapter, image_size=int(cfg.protocol.image_size))
     check_optim_names(cfg.protocol.optimizer, cfg.protocol.scheduler)
     params = parameter_count(adapter)
-    paths = run_paths(cfg)
+    paths = resolve_run(cfg).paths
     from benchmark.eval.context import adapter_name, model_config
 
     return (f"ok: model {adapter_name(model_config(cfg))} ({params:,} parameters, views {list(adapter.views)}, "

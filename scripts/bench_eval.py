@@ -45,18 +45,18 @@ def main() -> None:
 
     from hydra import compose, initialize_config_module
 
-    from benchmark.eval.context import build_adapter_for, prepare_data, window_dataset
+    from benchmark.eval.context import DataSpec, LoaderSettings, build_adapter_for, prepare_data, window_dataset
     from benchmark.eval.evaluate import predict
     from benchmark.train.losses import collision_loss
 
     overrides = [f"model={args.model}", f"data={args.data}", *([f"model.views={args.views}"] if args.views else [])]
     with initialize_config_module("benchmark.conf", version_base="1.3"):
         cfg = compose("config", overrides=overrides)
-    context = prepare_data(cfg)
+    context = prepare_data(DataSpec.of(cfg))
     torch.manual_seed(0)
     adapter = build_adapter_for(cfg)
-    train = Subset(window_dataset(context, "train", adapter, cfg), range(args.windows))
-    test = Subset(window_dataset(context, "test_unseen_scenes", adapter, cfg), range(args.windows))
+    train = Subset(window_dataset(context, "train", adapter, LoaderSettings.of(cfg)), range(args.windows))
+    test = Subset(window_dataset(context, "test_unseen_scenes", adapter, LoaderSettings.of(cfg)), range(args.windows))
     optimizer = torch.optim.AdamW(adapter.parameters(), lr=1e-4)
     batch, eval_batch = int(cfg.protocol.batch_size), int(cfg.protocol.eval_batch_size)
 

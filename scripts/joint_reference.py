@@ -75,12 +75,12 @@ def score_run(run: Path, rows: pd.DataFrame) -> dict:
     from omegaconf import OmegaConf
 
     from benchmark.eval.checkpoint import load_model
-    from benchmark.eval.context import prepare_data, window_dataset
+    from benchmark.eval.context import DataSpec, LoaderSettings, prepare_data, window_dataset
     from benchmark.eval.evaluate import predict
 
     cfg = OmegaConf.load(run / "config.yaml")
     adapter, _ = load_model(run)
-    data = window_dataset(prepare_data(cfg), "val", adapter, cfg)
+    data = window_dataset(prepare_data(DataSpec.of(cfg)), "val", adapter, LoaderSettings.of(cfg))
     preds, _ = predict(adapter, torch.utils.data.DataLoader(data, batch_size=int(cfg.protocol.eval_batch_size)),
                        maps_path=None)
     labels = label_arrays(rows)

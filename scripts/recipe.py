@@ -151,9 +151,9 @@ def lever_overrides(levers: dict, model: str) -> list[str]:
 
 
 def _sha8(path: Path) -> str:
-    from benchmark.train.pretrained import file_sha256
+    from benchmark.atomic import sha256_file
 
-    return file_sha256(path)[:8] if path.is_file() else "missing"
+    return sha256_file(path)[:8] if path.is_file() else "missing"
 
 
 def init_file(variant: str, shipped: Path | None) -> str | None:
@@ -203,15 +203,16 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
 
     from benchmark.eval.context import prepare_data
     from benchmark.registry import get_adapter_factory
-    from benchmark.train.runner import run_paths, train_or_reuse
+    from benchmark.train.runner import resolve_run, train_or_reuse
 
     check_backbone(variant, getattr(get_adapter_factory(model), "SHIPPED_INIT", None))
     tag = "-".join([model, views or "default", *(k.replace("=", "_") for k in model_keys)]) + f"__{variant}"
     with initialize_config_module("benchmark.conf", version_base="1.3"):
         cfg = compose("config", overrides=[*overrides_for(variant, model, views, model_keys), f"paths.runs={runs / tag}"])
-    context = prepare_data(cfg)
+    spec = resolve_run(cfg)
+    context = prepare_data(spec.data)
     started = time.perf_counter()
-    _, record = train_or_reuse(cfg, run_paths(cfg), context)
+    _, record = train_or_reuse(spec, context)
     summary = {"variant": variant, "model": model, "views": views, **({"model_keys": list(model_keys)} if model_keys else {}),
                "levers": {**OLD, **VARIANTS[variant]},
                "train_wall_s": record.get("train_wall_s"), "wall_s_this_call": round(time.perf_counter() - started, 1),

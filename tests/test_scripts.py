@@ -206,11 +206,11 @@ def test_recipe_refuses_a_variant_measured_with_another_shipped_backbone(tmp_pat
     import pytest
 
     from baselines.common import TransformerAdapter
-    from benchmark.train.pretrained import file_sha256
+    from benchmark.atomic import sha256_file
 
     recipe = _script("recipe")
     shipped = TransformerAdapter.SHIPPED_INIT
-    have = file_sha256(shipped)[:8]
+    have = sha256_file(shipped)[:8]
     assert have in (recipe.BACKBONE_3K, recipe.BACKBONE_12K)
     current, other = ("shipped12k", "shipped") if have == recipe.BACKBONE_12K else ("shipped", "shipped12k")
     recipe.check_backbone(current, shipped)
@@ -251,7 +251,7 @@ def test_recipe_checks_a_variants_own_init_file_and_says_how_to_make_it(tmp_path
     import pytest
 
     from baselines.common import TransformerAdapter
-    from benchmark.train.pretrained import file_sha256
+    from benchmark.atomic import sha256_file
 
     recipe = _script("recipe")
     init = tmp_path / "joint.pyth"
@@ -262,7 +262,7 @@ def test_recipe_checks_a_variants_own_init_file_and_says_how_to_make_it(tmp_path
                                          rf"--steps 30 --attention joint --out {init}"):
         recipe.check_backbone("joint_probe", TransformerAdapter.SHIPPED_INIT)
     init.write_bytes(b"weights")
-    monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": file_sha256(init)[:8]})
+    monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": sha256_file(init)[:8]})
     recipe.check_backbone("joint_probe", TransformerAdapter.SHIPPED_INIT)
     assert f"model.init={init}" in recipe.overrides_for("joint_probe", "copilot_3d_st", "root")
     recipe.check_backbone("cpu12_lrs0.3_joint3k", None)     # the committed joint file is the one measured

@@ -32,7 +32,7 @@ from benchmark.avoid.report import FIGURE_DIR, RESULT_FILE, plot_examples, rate_
 from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.eval.checkpoint import load_model, resolve_checkpoint
-from benchmark.eval.context import adapter_name, prepare_data, split_name
+from benchmark.eval.context import DataSpec, adapter_name, prepare_data, split_name
 from benchmark.eval.evaluate import data_provenance, model_provenance, split_provenance
 
 #: ``avoid.subset``: the split's test subset, or the shared ``val`` subset (for choosing δ and the threshold).
@@ -112,7 +112,7 @@ def avoid_command(cfg: DictConfig) -> Path:
     model_name = str(cfg.model.name)
     check_checkpoint_model(ckpt, model_name=model_name, path=ckpt_file)
     check_model_for_avoid(adapter, model_name)      # fail fast: prepare_data may generate the dataset
-    context = prepare_data(cfg)
+    context = prepare_data(DataSpec.of(cfg))
     check_checkpoint_data(ckpt, dataset=context.dataset, split=context.split, path=ckpt_file)
     on_val = settings.subset == "val"
     out_dir = Path(cfg.out) if cfg.out else ckpt_file.parent / ("val" if on_val else split)

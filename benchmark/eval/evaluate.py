@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,14 @@ from tqdm.auto import tqdm
 
 from benchmark.atomic import atomic_write_bytes, reserved_memmap
 from benchmark.constants import NUM_JOINTS, SPLIT_TEST_SUBSET
-from benchmark.eval.context import DataContext, adapter_name, model_config, split_name, window_loader
+from benchmark.eval.context import (
+    DataContext,
+    LoaderSettings,
+    adapter_name,
+    model_config,
+    split_name,
+    window_loader,
+)
 from benchmark.eval.decision import FIXED, JointDecision, decision_setting
 from benchmark.results.runs import CHECKPOINT_FROM_EVAL, CONFIG_FILE, DECISION_NAME, RunPaths
 
@@ -91,6 +99,40 @@ def run_settings(cfg: DictConfig) -> dict[str, Any]:
                                                          **OmegaConf.to_container(bootstrap, resolve=True)}}
 
 
+@dataclass(frozen=True, kw_only=True)
+class RunEvaluation:
+    """What evaluating a run's test subset reads, resolved from its config once (``RunEvaluation.of``)."""
+
+    split: str
+    subset: str
+    model: dict[str, Any]
+    protocol: str
+    seed: int
+    eval_batch_size: int
+    loader: LoaderSettings
+    replicates: int
+    bootstrap_seed: int
+    #: ``bootstrap.unit`` as set (``auto`` is made concrete per subset by ``resolve_unit``).
+    bootstrap_unit: str
+    joint_decision: str
+    runs: Path
+    #: ``run_settings`` of the config: what a finished result is reused under.
+    settings: dict[str, Any]
+    #: The resolved config, written beside the predictions.
+    config_text: str
+
+    @staticmethod
+    def of(cfg: DictConfig) -> RunEvaluation:
+        split, settings = split_name(cfg), run_settings(cfg)
+        return RunEvaluation(
+            split=split, subset=SPLIT_TEST_SUBSET[split], model=settings["model"], protocol=str(cfg.protocol.name),
+            seed=int(cfg.seed), eval_batch_size=int(cfg.protocol.eval_batch_size), loader=LoaderSettings.of(cfg),
+            replicates=int(cfg.bootstrap.replicates), bootstrap_seed=int(cfg.bootstrap.seed),
+            bootstrap_unit=str(cfg.bootstrap.get("unit", "sequence")),
+            joint_decision=decision_setting(cfg.get("joint_decision")), runs=Path(str(cfg.paths.runs)),
+            settings=settings, config_text=OmegaConf.to_yaml(cfg, resolve=True))
+
+
 def artifact_hashes(eval_dir: Path, *, decision: JointDecision) -> dict[str, dict[str, str]]:
     """The predictions, their KL terms (a model with maps), the weights and (where one was applied) the
     fitted joint decision behind a result, by path relative to it and sha256."""
@@ -153,18 +195,19 @@ def predict(adapter: torch.nn.Module, loader: torch.utils.data.DataLoader, *, ma
     return predictions, kl
 
 
-def joint_decision_for(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module) -> JointDecision:
+def joint_decision_for(spec: RunEvaluation, paths: RunPaths, context: DataContext,
+                       adapter: torch.nn.Module) -> JointDecision:
     """The training's joint decision under ``joint_decision``: read from its ``decision.json``, or
     fitted on its val subset (predicted once) and written there (benchmark.eval.decision)."""
     from benchmark.atomic import sha256_file
     from benchmark.eval.decision import fit_decision, read_decision, write_decision
 
-    if decision_setting(cfg.get("joint_decision")) == "fixed":
+    if spec.joint_decision == "fixed":
         return FIXED
     checkpoint_sha = sha256_file(paths.checkpoint)
     if paths.decision.is_file():
         return read_decision(paths.decision, checkpoint_sha256=checkpoint_sha)
-    loader = window_loader(context, "val", adapter, cfg, batch_size=int(cfg.protocol.eval_batch_size), shuffle=False)
+    loader = window_loader(context, "val", adapter, spec.loader, batch_size=spec.eval_batch_size, shuffle=False)
     predictions, _ = predict(adapter, loader, maps_path=None, desc="fit the joint decision on val")
     decision = fit_decision(predictions, loader.dataset.labels_frame(), checkpoint_sha256=checkpoint_sha,
                             fitted_on={"dataset": context.dataset.name, "subset": "val",
@@ -173,45 +216,44 @@ def joint_decision_for(cfg: DictConfig, paths: RunPaths, context: DataContext, a
     return decision
 
 
-def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, adapter: torch.nn.Module,
+def evaluate_to_folder(spec: RunEvaluation, paths: RunPaths, context: DataContext, adapter: torch.nn.Module,
                        train_record: Mapping[str, Any], *, eval_started: float) -> Path:
     from benchmark.results.provenance import provenance
     from benchmark.results.schema import SCHEMA_VERSION, validate_result, write_result
     from benchmark.results.scoring import score, write_kl_terms, write_predictions
 
-    subset = SPLIT_TEST_SUBSET[split_name(cfg)]
+    subset = spec.subset
     eval_dir = paths.eval_dir
-    decision = joint_decision_for(cfg, paths, context, adapter)
+    decision = joint_decision_for(spec, paths, context, adapter)
     eval_dir.mkdir(parents=True, exist_ok=True)
-    loader = window_loader(context, subset, adapter, cfg, batch_size=int(cfg.protocol.eval_batch_size), shuffle=False)
+    loader = window_loader(context, subset, adapter, spec.loader, batch_size=spec.eval_batch_size, shuffle=False)
     tmp_maps = eval_dir / ".maps.npy.tmp"
     predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
                               desc=f"evaluate {subset}")
     predictions = decision.apply(predictions)
     labels = loader.dataset.labels_frame()
-    scores = score(labels, predictions, kl=kl, n_boot=int(cfg.bootstrap.replicates), seed=int(cfg.bootstrap.seed),
-                   unit=bootstrap_unit(cfg, subset=subset, split=context.split))
+    scores = score(labels, predictions, kl=kl, n_boot=spec.replicates, seed=spec.bootstrap_seed,
+                   unit=resolve_unit(spec.bootstrap_unit, subset=subset, split=context.split))
     write_predictions(eval_dir, predictions)
     if kl is not None:
         write_kl_terms(eval_dir, list(predictions["sample_id"]), kl)
     if tmp_maps.exists():
         os.replace(tmp_maps, eval_dir / "maps.npy")
-    atomic_write_bytes(eval_dir / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True).encode())
+    atomic_write_bytes(eval_dir / CONFIG_FILE, spec.config_text.encode())
     now = time.perf_counter()
-    model = model_config(cfg)
     result = {
         "schema_version": SCHEMA_VERSION,
-        "run_id": str(eval_dir.relative_to(Path(cfg.paths.runs))),  # run_paths puts every run under paths.runs
+        "run_id": str(eval_dir.relative_to(spec.runs)),  # RunPaths puts every run under paths.runs
         "status": "complete",
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "model": {**model_provenance(model), "num_parameters": int(train_record["num_parameters"])},
-        "protocol": cfg.protocol.name,
+        "model": {**model_provenance(spec.model), "num_parameters": int(train_record["num_parameters"])},
+        "protocol": spec.protocol,
         "data": data_provenance(context.dataset),
-        "split": split_provenance(split_name(cfg), subset, context.split),
+        "split": split_provenance(spec.split, subset, context.split),
         "counts": scores.counts,
         "metrics": {k: (None if v is None else v.to_dict()) for k, v in scores.metrics.items()},
         "curves": scores.curves,
-        "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed)},
+        "seeds": {"seed": spec.seed, "bootstrap_seed": spec.bootstrap_seed},
         "provenance": provenance(),
         "timing": {"train_wall_s": train_record["train_wall_s"], "eval_wall_s": round(now - eval_started, 2),
                    "total_wall_s": round(train_record["train_wall_s"] + now - eval_started, 2)},
@@ -220,7 +262,7 @@ def evaluate_to_folder(cfg: DictConfig, paths: RunPaths, context: DataContext, a
                                "resumed_at_epochs")},
         "artifacts": artifact_hashes(eval_dir, decision=decision),
         "decision": decision.to_dict(),
-        "settings": run_settings(cfg),
+        "settings": spec.settings,
     }
     write_result(validate_result(result, source=str(paths.result)), paths.result)
     return eval_dir

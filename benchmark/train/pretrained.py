@@ -12,7 +12,6 @@ ships none.
 """
 from __future__ import annotations
 
-import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,18 +36,6 @@ class InitFile:
     def key(self) -> str:
         """The run-folder suffix that keeps trainings from different files apart."""
         return f"init{self.sha256[:8]}"
-
-
-@functools.lru_cache(maxsize=8)
-def _sha256(path: Path, size: int, mtime_ns: int) -> str:
-    """``sha256_file`` cached per path, size and modification time: a run hashes its (large) init
-    file when it names the run folder and again when it trains."""
-    return sha256_file(path)
-
-
-def file_sha256(path: Path) -> str:
-    stat = path.stat()
-    return _sha256(path.resolve(), stat.st_size, stat.st_mtime_ns)
 
 
 def tier_variant(shipped: Path, tier: str | None) -> Path:
@@ -96,7 +83,7 @@ def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_d
             raise BenchmarkError(
                 f"protocol {protocol.name!r} starts {label} from the weights it ships, {path}, which is missing "
                 "(scripts/pretrain_backbone.py makes it); protocol.pretrained=false trains from random weights")
-        return InitFile(path=path.absolute(), sha256=file_sha256(path), shipped=True)
+        return InitFile(path=path.absolute(), sha256=sha256_file(path), shipped=True)
     elif mode is True and trainable:
         standard = getattr(factory, "INIT_FILE", None)
         if standard is None or not callable(getattr(factory, "load_init", None)):
@@ -111,7 +98,7 @@ def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_d
                 f"model.init=PATH; protocol=paper_scratch trains from random weights instead")
     else:
         return None
-    return InitFile(path=path.absolute(), sha256=file_sha256(path))
+    return InitFile(path=path.absolute(), sha256=sha256_file(path))
 
 
 def init_for(cfg: DictConfig, model: Mapping[str, Any]) -> InitFile | None:

@@ -16,6 +16,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark.errors import BenchmarkError
+from benchmark.eval.context import DataSpec
 from benchmark.eval.decision import LEGACY_DECISION
 from benchmark.eval.evaluate import run_settings
 
@@ -61,13 +62,13 @@ def _stored_config(folder: Path) -> DictConfig | None:
     return OmegaConf.load(path) if path.is_file() else None  # type: ignore[return-value]
 
 
-def check_result_reusable(cfg: DictConfig, eval_dir: Path, record: Any) -> None:
-    """Refuse a finished result made with other settings or on another split file or labels.
+def check_result_reusable(settings: Mapping[str, Any], data: DataSpec, eval_dir: Path, record: Any) -> None:
+    """Refuse a finished result made with other ``settings`` (``run_settings`` of this command's config)
+    or on another split file, labels or frames of ``data``.
 
     ``record`` is its :class:`~benchmark.results.schema.ResultRecord`; one without ``settings`` (an
     older one) is compared through the ``config.yaml`` of its folder.
     """
-    from benchmark.data.paths import resolve_data_root
     from benchmark.data.splits import find_split
 
     recorded = record.settings
@@ -80,28 +81,26 @@ def check_result_reusable(cfg: DictConfig, eval_dir: Path, record: Any) -> None:
     if isinstance(recorded.get("bootstrap"), Mapping):   # recorded before the unit was a setting: sequences
         recorded = {**recorded, "bootstrap": {"unit": "sequence", **recorded["bootstrap"]}}
     recorded = {"joint_decision": LEGACY_DECISION, **recorded}   # recorded before the decision existed: 0.5
-    diffs = differences(recorded, run_settings(cfg))
+    diffs = differences(recorded, settings)
     try:
-        split = find_split(str(cfg.data.name), resolve_data_root(cfg.paths.data) / str(cfg.data.name))
+        split = find_split(data.name, data.folder)
     except BenchmarkError:
         split = None  # no split file now: the run itself will say so if it gets that far
     if split is not None:
         diffs += differences({"split_sha256": record.split.sha256, "labels_sha256": record.data.labels_hash},
                              {"split_sha256": split.sha256, "labels_sha256": split.labels_sha256})
-    frames = _frames_sha256(cfg)
+    frames = _frames_sha256(data.folder)
     if frames is not None:
         diffs += differences({"frames_sha256": record.data.frames_hash}, {"frames_sha256": frames})
     if diffs:
         raise _refuse("finished run", eval_dir, diffs)
 
 
-def _frames_sha256(cfg: DictConfig) -> str | None:
-    """The frames hash of the dataset ``cfg`` names as it is now (None when it is not there: the run
+def _frames_sha256(folder: Path) -> str | None:
+    """The frames hash of the dataset in ``folder`` as it is now (None when it is not there: the run
     will generate it or say why not); opening re-hashes every file changed since its last check."""
     from benchmark.data.format import open_dataset
-    from benchmark.data.paths import resolve_data_root
 
-    folder = resolve_data_root(cfg.paths.data) / str(cfg.data.name)
     if not (folder / "dataset.json").is_file():
         return None
     return open_dataset(folder).frames_sha256

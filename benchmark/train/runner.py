@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,16 +19,16 @@ from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json
 from benchmark.errors import BenchmarkError
 from benchmark.eval.context import (
     DataContext,
+    DataSpec,
+    LoaderSettings,
     adapter_name,
-    build_adapter_for,
-    model_config,
     prepare_data,
-    split_name,
     window_dataset,
     window_loader,
 )
-from benchmark.eval.evaluate import evaluate_to_folder
+from benchmark.eval.evaluate import RunEvaluation, evaluate_to_folder
 from benchmark.results.runs import BEST_CHECKPOINT, CHECKPOINTS_DIR, CONFIG_FILE, LAST_CHECKPOINT, RunPaths, model_key
+from benchmark.train.pretrained import InitFile
 
 
 def is_rank_zero() -> bool:
@@ -35,14 +36,45 @@ def is_rank_zero() -> bool:
     return int(os.environ.get("RANK", os.environ.get("LOCAL_RANK", "0"))) == 0
 
 
-def run_paths(cfg: DictConfig) -> RunPaths:
+@dataclass(frozen=True, kw_only=True)
+class RunSpec:
+    """A run resolved from its composed config once, at the command boundary (:func:`resolve_run`):
+    everything training and evaluation read, typed, with the init file hashed once."""
+
+    model: dict[str, Any]
+    #: The protocol, resolved (read-only).
+    protocol: DictConfig
+    data: DataSpec
+    #: ``trainer`` as composed (Lightning's settings and the logger).
+    trainer: dict[str, Any]
+    seed: int
+    resume: bool
+    init: InitFile | None
+    paths: RunPaths
+    loader: LoaderSettings
+    evaluation: RunEvaluation
+
+    @property
+    def trusted_target(self) -> str | None:
+        """The ``_target_`` the user's own config names (a checkpoint may name no other)."""
+        return self.model.get("_target_")
+
+
+def resolve_run(cfg: DictConfig) -> RunSpec:
     from benchmark.train.pretrained import init_for
 
-    model = model_config(cfg)
+    evaluation = RunEvaluation.of(cfg)
+    model = evaluation.model
     init = init_for(cfg, model)  # a training from pretrained weights is named after the file's sha256
     key = model_key(model, size=model["size"]) + (f"-{init.key}" if init else "")
-    return RunPaths.of(Path(cfg.paths.runs), data=str(cfg.data.name), protocol=str(cfg.protocol.name), key=key,
-                       seed=int(cfg.seed), split=split_name(cfg))
+    paths = RunPaths.of(evaluation.runs, data=str(cfg.data.name), protocol=evaluation.protocol, key=key,
+                        seed=evaluation.seed, split=evaluation.split)
+    protocol = OmegaConf.create(OmegaConf.to_container(cfg.protocol, resolve=True))
+    OmegaConf.set_readonly(protocol, True)
+    trainer = OmegaConf.to_container(cfg.trainer, resolve=True)
+    assert isinstance(trainer, dict)
+    return RunSpec(model=model, protocol=protocol, data=DataSpec.of(cfg), trainer=trainer, seed=evaluation.seed,
+                   resume=bool(cfg.resume), init=init, paths=paths, loader=evaluation.loader, evaluation=evaluation)
 
 
 def run(cfg: DictConfig) -> Path:
@@ -53,30 +85,31 @@ def run(cfg: DictConfig) -> Path:
     """
     from benchmark.locking import folder_lock
 
-    paths = run_paths(cfg)
+    spec = resolve_run(cfg)
     if not is_rank_zero():  # DDP workers join the run rank 0 holds the lock for
-        return _run(cfg, paths)
-    with folder_lock(paths.train_dir, what="run folder"):
-        return _run(cfg, paths)
+        return _run(spec)
+    with folder_lock(spec.paths.train_dir, what="run folder"):
+        return _run(spec)
 
 
-def _run(cfg: DictConfig, paths: RunPaths) -> Path:
+def _run(spec: RunSpec) -> Path:
+    paths = spec.paths
     if paths.result.exists():
         from benchmark.results.schema import load_result
         from benchmark.train.reuse import check_result_reusable
 
-        check_result_reusable(cfg, paths.eval_dir, load_result(paths.result))
+        check_result_reusable(spec.evaluation.settings, spec.data, paths.eval_dir, load_result(paths.result))
         print(f"finished run found, reusing it: {paths.eval_dir}")
         return paths.eval_dir
-    context = prepare_data(cfg)
-    adapter, train_record = train_or_reuse(cfg, paths, context)
+    context = prepare_data(spec.data)
+    adapter, train_record = train_or_reuse(spec, context)
     if not is_rank_zero():
         return paths.eval_dir
-    evaluate_to_folder(cfg, paths, context, adapter, train_record, eval_started=time.perf_counter())
+    evaluate_to_folder(spec.evaluation, paths, context, adapter, train_record, eval_started=time.perf_counter())
     return paths.eval_dir
 
 
-def _identity(cfg: DictConfig, context: DataContext) -> dict[str, Any]:
+def _identity(spec: RunSpec, context: DataContext) -> dict[str, Any]:
     """What a training depends on; a reused or resumed training must match all of it (a protocol
     edited under the same name, other trainer settings, an edited adapter, a regenerated dataset or
     changed frames must not silently reuse old weights). The resolved protocol itself is kept so that a refusal can name
@@ -84,18 +117,16 @@ def _identity(cfg: DictConfig, context: DataContext) -> dict[str, Any]:
     import hashlib
     import json
 
-    from benchmark.eval.evaluate import trainer_settings
-    from benchmark.registry import adapter_code
-
-    protocol = OmegaConf.to_container(cfg.protocol, resolve=True)
+    settings = spec.evaluation.settings
+    protocol = settings["protocol"]
     digest = hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()
     return {"dataset": context.dataset.name, "labels_sha256": context.dataset.labels_sha256,
             "frames_sha256": context.dataset.frames_sha256, "split_sha256": context.split.sha256,
-            "protocol_sha256": digest, "protocol": protocol, "trainer": trainer_settings(cfg),
-            "adapter_code": adapter_code(model_config(cfg))}
+            "protocol_sha256": digest, "protocol": protocol, "trainer": settings["trainer"],
+            "adapter_code": settings["adapter_code"]}
 
 
-def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tuple[torch.nn.Module, dict[str, Any]]:
+def train_or_reuse(spec: RunSpec, context: DataContext) -> tuple[torch.nn.Module, dict[str, Any]]:
     """Reuse a finished training made with these settings, resume an interrupted one (``resume=true``)
     or train. Only a Lightning checkpoint makes a training interrupted: a folder a failed set-up left
     (``config.yaml``, empty logs) is started over."""
@@ -103,29 +134,30 @@ def train_or_reuse(cfg: DictConfig, paths: RunPaths, context: DataContext) -> tu
     from benchmark.train.resume import read_resume_state
     from benchmark.train.reuse import check_training_reusable
 
+    paths = spec.paths
     record_path = paths.train_record
-    identity = _identity(cfg, context)
+    identity = _identity(spec, context)
     last = paths.last_checkpoint
     if not is_rank_zero():  # a DDP worker joins the training that rank 0 set up
-        return _train(cfg, paths, context, identity, resume_from=last if (cfg.resume and last.exists()) else None)
+        return _train(spec, context, identity, resume_from=last if (spec.resume and last.exists()) else None)
     if record_path.exists():
         record = read_json(record_path, what="training record")
         check_training_reusable(paths.train_dir, record.get("identity", {}), identity, what="training in")
         print(f"finished training found, reusing it: {paths.train_dir}")
-        adapter, _ = load_model(paths.checkpoint, trusted_target=model_config(cfg).get("_target_"))
+        adapter, _ = load_model(paths.checkpoint, trusted_target=spec.trusted_target)
         return adapter, record
     if last.exists():
         state = read_resume_state(last)
-        if not cfg.resume:
+        if not spec.resume:
             raise BenchmarkError(f"{paths.train_dir} holds an interrupted training (last checkpoint after epoch "
                                  f"{state['epoch']}); pass resume=true to continue it or delete the folder to start over")
         check_training_reusable(paths.train_dir, state["identity"], identity, what="interrupted training in")
         print(f"resuming the interrupted training in {paths.train_dir} after epoch {state['epoch']}")
-        return _train(cfg, paths, context, identity, resume_from=last)
+        return _train(spec, context, identity, resume_from=last)
     _clear_failed_attempt(paths.train_dir)
-    if cfg.resume:
+    if spec.resume:
         print(f"nothing to resume in {paths.train_dir} (no checkpoint): starting the training")
-    return _train(cfg, paths, context, identity, resume_from=None)
+    return _train(spec, context, identity, resume_from=None)
 
 
 #: What a training attempt that ended before its first checkpoint may leave, besides config.yaml (rewritten).
@@ -145,7 +177,7 @@ def _clear_failed_attempt(train_dir: Path) -> None:
             path.unlink()
 
 
-def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Mapping[str, Any], *,
+def _train(spec: RunSpec, context: DataContext, identity: Mapping[str, Any], *,
            resume_from: Path | None) -> tuple[torch.nn.Module, dict[str, Any]]:
     import logging
     import warnings
@@ -161,23 +193,24 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     warnings.filterwarnings("ignore", message=r".*(LeafSpec|log_every_n_steps|does not have many workers).*")
 
     from benchmark.eval.checkpoint import save_model
+    from benchmark.registry import build_from_config
     from benchmark.train.module import CollisionModule
-    from benchmark.train.pretrained import init_for, load_init
+    from benchmark.train.pretrained import load_init
     from benchmark.train.resume import ResumeState, resumed_epochs
 
-    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
-    adapter = build_adapter_for(cfg)
-    model = model_config(cfg)
-    init = init_for(cfg, model)
+    paths, proto, model = spec.paths, spec.protocol, spec.model
+    L.seed_everything(spec.seed, workers=True, verbose=False)
+    adapter = build_from_config(model, image_size=int(proto.image_size))
+    init = spec.init
     init_record, loaded = (None, frozenset()) if init is None else load_init(adapter, init, verbose=is_rank_zero())
     if is_rank_zero():
         paths.train_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(paths.train_dir / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True).encode())
+        atomic_write_bytes(paths.train_dir / CONFIG_FILE, spec.evaluation.config_text.encode())
     started = time.perf_counter()
-    record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": int(cfg.seed),
-                              "protocol": cfg.protocol.name, "init": init_record}
+    record: dict[str, Any] = {"identity": dict(identity), "model": model, "seed": spec.seed,
+                              "protocol": proto.name, "init": init_record}
     if not getattr(adapter, "trainable", True):
-        targets = window_dataset(context, "train", adapter, cfg).targets()
+        targets = window_dataset(context, "train", adapter, spec.loader).targets()
         from benchmark.metrics.reference import best_constant
 
         positives = targets["joint"][targets["col"] > 0.5]
@@ -185,14 +218,16 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
                            named_joints=best_constant(positives))
         record.update(best_epoch=None, best_val_loss=None, epochs=0)
     else:
-        proto = cfg.protocol
+        trainer_cfg = spec.trainer
         module = CollisionModule(adapter=adapter, adapter_name=adapter_name(model),
                                  optimizer=proto.optimizer, scheduler=proto.scheduler,
                                  image_size=int(proto.image_size), loss_weights=proto.get("loss_weights"),
                                  loaded=loaded, augment=proto.get("augment"))
         monitor = dict(proto.get("monitor") or {"metric": "val/loss", "mode": "min"})
-        train_loader = window_loader(context, "train", adapter, cfg, batch_size=int(proto.batch_size), shuffle=True)
-        val_loader = window_loader(context, "val", adapter, cfg, batch_size=int(proto.eval_batch_size), shuffle=False)
+        train_loader = window_loader(context, "train", adapter, spec.loader, batch_size=int(proto.batch_size),
+                                     shuffle=True)
+        val_loader = window_loader(context, "val", adapter, spec.loader, batch_size=int(proto.eval_batch_size),
+                                   shuffle=False)
         checkpoint = ModelCheckpoint(dirpath=paths.checkpoints, filename=BEST_CHECKPOINT,
                                      monitor=monitor["metric"], mode=monitor["mode"])
         # Lightning's save_last writes last.ckpt only when the monitored metric improved, so after a
@@ -203,11 +238,11 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
         resume_state = ResumeState(train_loader.generator, identity, resumed_epochs(resume_from))
         trainer = L.Trainer(
             max_epochs=int(proto.max_epochs), limit_train_batches=proto.limit_train_batches,
-            limit_val_batches=proto.limit_val_batches, accelerator=cfg.trainer.accelerator,
-            devices=cfg.trainer.devices, num_nodes=int(cfg.trainer.num_nodes), strategy=cfg.trainer.strategy,
-            precision=cfg.trainer.precision, deterministic=bool(cfg.trainer.deterministic),
-            log_every_n_steps=int(cfg.trainer.log_every_n_steps), callbacks=[checkpoint, latest, resume_state],
-            logger=make_logger(str(cfg.trainer.get("logger", "csv")), paths.train_dir), default_root_dir=paths.train_dir,
+            limit_val_batches=proto.limit_val_batches, accelerator=trainer_cfg["accelerator"],
+            devices=trainer_cfg["devices"], num_nodes=int(trainer_cfg["num_nodes"]), strategy=trainer_cfg["strategy"],
+            precision=trainer_cfg["precision"], deterministic=bool(trainer_cfg["deterministic"]),
+            log_every_n_steps=int(trainer_cfg["log_every_n_steps"]), callbacks=[checkpoint, latest, resume_state],
+            logger=make_logger(str(trainer_cfg.get("logger", "csv")), paths.train_dir), default_root_dir=paths.train_dir,
             enable_model_summary=False, num_sanity_val_steps=0,
         )
         trainer.fit(module, train_loader, val_loader, ckpt_path=str(resume_from) if resume_from else None,
@@ -232,7 +267,7 @@ def _train(cfg: DictConfig, paths: RunPaths, context: DataContext, identity: Map
     record["train_wall_s"] = round(time.perf_counter() - started, 2)
     record["num_parameters"] = sum(p.numel() for p in adapter.parameters())
     save_model(paths.checkpoint, adapter=adapter, model_cfg=model,
-               image_size=int(cfg.protocol.image_size), meta={"identity": dict(identity), "seed": int(cfg.seed)})
+               image_size=int(proto.image_size), meta={"identity": dict(identity), "seed": spec.seed})
     atomic_write_json(paths.train_record, record)  # last: marks the training finished
     adapter.eval()
     return adapter, record

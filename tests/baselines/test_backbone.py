@@ -11,12 +11,13 @@ from omegaconf import OmegaConf
 from baselines.backbone import BACKBONES, FORMAT, depth_targets, timesformer_state
 from baselines.common import INPUT_STATS, SHIPPED_FILES
 from baselines.pretrained import map_timesformer
+from benchmark.atomic import sha256_file
 from benchmark.conf import compose_option
 from benchmark.constants import NUM_FRAMES
 from benchmark.data.splits import load_split
 from benchmark.errors import BenchmarkError
 from benchmark.registry import build_adapter, get_adapter_factory
-from benchmark.train.pretrained import InitFile, file_sha256, load_init, resolve_init
+from benchmark.train.pretrained import InitFile, load_init, resolve_init
 
 SHIPPED = OmegaConf.create({"name": "cpu", "pretrained": "shipped"})
 #: Each transformer -> the attention of the shipped backbone it starts from: joint where its one
@@ -89,7 +90,7 @@ def test_protocol_cpu_starts_every_transformer_from_the_backbone_of_its_attentio
     assert compose_option("protocol", "cpu")["pretrained"] == "shipped"
     init = resolve_init(model_cfg(name, modality=modality), SHIPPED, pretrained_dir="nowhere")
     path = SHIPPED_FILES[TRANSFORMERS[name]]
-    assert init == InitFile(path=path.absolute(), sha256=file_sha256(path), shipped=True)
+    assert init == InitFile(path=path.absolute(), sha256=sha256_file(path), shipped=True)
     adapter = build_adapter(name, views="all", modality=modality, map=True, image_size=64, size="cpu")
     record, loaded = load_init(adapter, init, verbose=False)
     assert record["loaded"] == len(loaded) >= 30 and all(n.startswith(("pos_view", "head.", "map_head.")) for n in record["new"])

@@ -24,7 +24,7 @@ def test_unknown_tier() -> None:
 def test_a_pretraining_corpus_is_refused_before_anything_is_generated(tmp_path: Path) -> None:
     from hydra import compose, initialize_config_module
 
-    from benchmark.eval.context import prepare_data
+    from benchmark.eval.context import DataSpec, prepare_data
     from benchmark.validation import validate_command
 
     assert benchmark_tiers() == ["synth_full", "synth_scenes", "synth_small", "synth_tiny"]
@@ -35,7 +35,7 @@ def test_a_pretraining_corpus_is_refused_before_anything_is_generated(tmp_path: 
     with initialize_config_module("benchmark.conf", version_base="1.3"):
         cfg = compose("config", overrides=["data=synth_pretrain", f"paths.data={tmp_path}"])
     with pytest.raises(BenchmarkError, match=message):
-        prepare_data(cfg)
+        prepare_data(DataSpec.of(cfg))
     assert not any(tmp_path.iterdir())       # nothing generated
     with pytest.raises(BenchmarkError, match=message):
         validate_command(cfg)
