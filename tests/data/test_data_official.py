@@ -425,7 +425,7 @@ def test_same_sequence_name_in_two_scenes(tmp_path: Path) -> None:
 def test_import_resumes(tmp_path: Path, release: Path, imported: tuple[ImportSummary, Dataset],
                         monkeypatch: pytest.MonkeyPatch) -> None:
     """A killed import keeps its finished sequences; the rerun reads only the rest, to the same dataset."""
-    from benchmark.data import official
+    from benchmark.data.official import importer as official
 
     real, calls = official.read_sequence, []
 
@@ -448,7 +448,7 @@ def test_import_resumes(tmp_path: Path, release: Path, imported: tuple[ImportSum
 
 
 def test_resume_refuses_a_changed_source(tmp_path: Path, small: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from benchmark.data import official
+    from benchmark.data.official import importer as official
 
     monkeypatch.setattr(official, "read_sequence", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
     with pytest.raises(KeyboardInterrupt):
