@@ -291,7 +291,8 @@ def _cmd_compare(cfg) -> None:
 def _cmd_tables(cfg) -> None:
     from benchmark.atomic import staged_folder
     from benchmark.avoid.report import publish_avoidance
-    from benchmark.results.tables import build_tables, collect_results, publish_results
+    from benchmark.results.publish import collect_results, publish_results
+    from benchmark.results.tables import build_tables
 
     runs = Path(cfg.paths.runs)
     board = Path(cfg.out) if cfg.out else Path(cfg.paths.leaderboards)

@@ -20,10 +20,8 @@ from __future__ import annotations
 
 import csv
 import io
-from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -33,151 +31,19 @@ from benchmark.errors import BenchmarkError
 from benchmark.metrics import metric_info
 from benchmark.results import forest, html, plots
 from benchmark.results.formats import MISSING, UNDEFINED, digits, tex_escape
-from benchmark.results.runs import ARTIFACT_NAMES, row_key
-from benchmark.results.schema import RESULT_FILE, SPLITS, ResultRecord, load_result
-
-PAPER_REFERENCE = "paper_reference.csv"
-PRIOR_MODEL = "prior"
-#: Why the prior's joint scores are a floor, not a model's (its F1 beats every model on synth_small).
-PRIOR_NOTE = ("Prior (floor): input-blind; its Col is the majority class, its joint columns always name the "
-              "joint set with the best training F1@4/6/10 (docs/metrics.md, Reading F1@N).")
-#: The paper's model: the reference of the paired-difference pictures.
-REFERENCE_ROW = "copilot_4d_stv_full-all-rgb-map"
-
-
-@dataclass(frozen=True, kw_only=True)
-class RowKey:
-    """Which runs fill a table row: adapter name, views ("root"/"all"/"a+b"), modality, map head."""
-
-    model: str
-    views: str
-    modality: str
-    map: bool
-
-    @property
-    def text(self) -> str:
-        """File-name-safe key, e.g. ``copilot_4d_stv_full-all-rgb-map``."""
-        return row_key(self.model, self.views, self.modality, self.map)
-
-    @staticmethod
-    def of(record: ResultRecord) -> RowKey:
-        m = record.model
-        return RowKey(model=m.name, views=m.views_key, modality=m.modality, map=m.map)
-
-
-@dataclass(frozen=True, kw_only=True)
-class Row:
-    key: RowKey
-    labels: tuple[str, ...]
-
-
-@dataclass(frozen=True, kw_only=True)
-class TableSpec:
-    name: str
-    caption: str
-    label_headers: tuple[str, ...]
-    rows: tuple[Row, ...]
-    metrics: tuple[str, ...]
-    #: Whether the paper published these metrics (a "paper" row under each measured row).
-    paper: bool = True
-    #: An extra preamble line saying what the metrics are.
-    note: str = ""
-    #: Metrics whose paired difference against the paper's model (``REFERENCE_ROW``) follows each split's cells.
-    paired: tuple[str, ...] = ()
-
-
-def _key(model: str, views: str, modality: str, map_on: bool) -> RowKey:
-    return RowKey(model=model, views=views, modality=modality, map=map_on)
-
-
-BASELINE_ROWS: tuple[Row, ...] = (
-    Row(key=_key("time2col", "root", "rgb", True), labels=("Time2Col", "Root", "-")),
-    Row(key=_key("copilot_3d_st", "root", "rgb", True), labels=("COPILOT", "Root", "3D ST")),
-    Row(key=_key("copilot_3d_st", "all", "rgb", True), labels=("COPILOT", "All", "3D ST")),
-    Row(key=_key("copilot_4d_stv_div", "all", "rgb", True), labels=("COPILOT", "All", "4D STV Div")),
-    Row(key=_key("copilot_4d_stv_full", "all", "rgb", True), labels=("COPILOT", "All", "4D STV Full")),
+from benchmark.results.publish import check_comparable, group_results, index_results, load_results
+from benchmark.results.schema import SPLITS, ResultRecord
+from benchmark.results.table_specs import (
+    PRIOR_MODEL,
+    PRIOR_NOTE,
+    REFERENCE_ROW,
+    TABLES,
+    Row,
+    RowKey,
+    TableSpec,
+    other_models_spec,
+    paper_reference,
 )
-ABLATION_ROWS: tuple[Row, ...] = (
-    Row(key=_key("copilot_3d_st", "root", "rgb", False), labels=("Root", "RGB", "no")),
-    Row(key=_key("copilot_3d_st", "root", "rgb", True), labels=("Root", "RGB", "yes")),
-    Row(key=_key("copilot_4d_stv_full", "all", "rgb", False), labels=("All", "RGB", "no")),
-    Row(key=_key("copilot_4d_stv_full", "all", "rgb", True), labels=("All", "RGB", "yes")),
-    Row(key=_key("copilot_4d_stv_full", "all", "depth", True), labels=("All", "Depth", "yes")),
-)
-GATED_ROWS: tuple[Row, ...] = tuple(
-    Row(key=r.key, labels=(*r.labels, "RGB", "yes")) for r in BASELINE_ROWS
-) + (
-    Row(key=_key("copilot_3d_st", "root", "rgb", False), labels=("COPILOT", "Root", "3D ST", "RGB", "no")),
-    Row(key=_key("copilot_4d_stv_full", "all", "rgb", False), labels=("COPILOT", "All", "4D STV Full", "RGB", "no")),
-    Row(key=_key("copilot_4d_stv_full", "all", "depth", True), labels=("COPILOT", "All", "4D STV Full", "Depth", "yes")),
-)
-_BASE = ("Method", "Views", "Attention")
-_ABL = ("Views", "Modality", "Map")
-
-
-def _resolutions(kind: str) -> tuple[str, ...]:
-    return tuple(f"{kind}@{n}" for n in (4, 6, 10))
-
-
-TABLES: tuple[TableSpec, ...] = (
-    TableSpec(name="headline", caption="Headline: every reference row, detection and localization",
-              label_headers=(*_BASE, "Modality", "Map"), rows=GATED_ROWS, metrics=("col_acc", "col_auroc", "f1@4", "kl"),
-              paper=False, note="The numbers a reader looks at first, col AUROC (in %) included, which the paper's "
-                                "tables lack; Tables 1-2 and the supplement give every metric beside the paper's."),
-    TableSpec(name="table1", caption="Table 1: comparison with baselines", label_headers=_BASE,
-              rows=BASELINE_ROWS, metrics=("col_acc", *_resolutions("f1"), "kl")),
-    TableSpec(name="table2", caption="Table 2: ablation study", label_headers=_ABL,
-              rows=ABLATION_ROWS, metrics=("col_acc", "f1@10")),
-    TableSpec(name="supp_base_prec", caption="Supplement: baselines, precision", label_headers=_BASE,
-              rows=BASELINE_ROWS, metrics=_resolutions("prec")),
-    TableSpec(name="supp_base_rec", caption="Supplement: baselines, recall", label_headers=_BASE,
-              rows=BASELINE_ROWS, metrics=_resolutions("rec")),
-    TableSpec(name="supp_ablation_f1", caption="Supplement: ablation, F1", label_headers=_ABL,
-              rows=ABLATION_ROWS, metrics=_resolutions("f1")),
-    TableSpec(name="supp_ablation_prec", caption="Supplement: ablation, precision", label_headers=_ABL,
-              rows=ABLATION_ROWS, metrics=_resolutions("prec")),
-    TableSpec(name="supp_ablation_rec", caption="Supplement: ablation, recall", label_headers=_ABL,
-              rows=ABLATION_ROWS, metrics=_resolutions("rec")),
-    TableSpec(name="supp_gated", caption="Supplement: gated by the predicted collision (secondary metrics)",
-              label_headers=(*_BASE, "Modality", "Map"), rows=GATED_ROWS,
-              metrics=(*(f"gated_{k}@{n}" for n in (4, 6, 10) for k in ("prec", "rec", "f1")), "gated_kl"),
-              paper=False,
-              note="g = gated, as deployed: a window whose predicted col is below 0.5 predicts no joint and no map "
-                   "(its P/R/F1 are 0, its maps score the uniform map's KL); same windows and maps as the "
-                   "headline metrics (docs/metrics.md). The paper publishes no gated numbers."),
-)
-
-
-#: The metrics of the "other models" table (rows no paper table lists: plug-ins, submissions).
-OTHER_METRICS: tuple[str, ...] = ("col_acc", "col_auroc", "f1@4", "f1@10", "kl")
-OTHER_PAIRED: tuple[str, ...] = ("col_acc", "col_auroc")
-OTHER_NOTE = ("Rows no paper table lists (plug-in adapters, submissions); Package = the distribution and version "
-              "the adapter's code came from (— : none recorded, e.g. a submission). Δ = the paired difference from "
-              f"the paper's model ({REFERENCE_ROW}) on the same windows, with its 95 % paired-bootstrap interval "
-              "(n/a: the two results cannot be paired).")
-
-
-def _package(records: Sequence[ResultRecord]) -> str:
-    code = next((r.settings.get("adapter_code") for r in records if r.settings.get("adapter_code")), None)
-    if not code or not code.get("distribution"):
-        return MISSING
-    return f"{code['distribution']} {code.get('version') or ''}".strip()
-
-
-def other_models_spec(index: dict[tuple[RowKey, str], ResultRecord]) -> TableSpec | None:
-    """The table of every row with a result that no paper table lists (None when there is none)."""
-    listed = {row.key for spec in TABLES for row in spec.rows}
-    keys = sorted({k for k, _ in index if k not in listed and k.model != PRIOR_MODEL}, key=lambda k: k.text)
-    if not keys:
-        return None
-    rows = []
-    for key in keys:
-        records = [index[(key, s)] for s in SPLITS if (key, s) in index]
-        rows.append(Row(key=key, labels=(key.model, key.views, key.modality, "yes" if key.map else "no",
-                                         _package(records), f"{records[0].model.num_parameters:,}")))
-    return TableSpec(name="other_models", caption="Other models", rows=tuple(rows), metrics=OTHER_METRICS,
-                     label_headers=("Model", "Views", "Modality", "Map", "Package", "Params"), paper=False,
-                     note=OTHER_NOTE, paired=OTHER_PAIRED)
 
 
 def _reference(index: dict[tuple[RowKey, str], ResultRecord], split: str) -> ResultRecord | None:
@@ -204,117 +70,6 @@ def _paired_cell(record: ResultRecord | None, reference: ResultRecord | None, me
     diff, low, high = numbers
     fmt = digits(metric)
     return f"{diff:+{fmt}} [{low:+{fmt}}, {high:+{fmt}}]"
-
-
-@cache
-def paper_reference() -> dict[tuple[str, str, str, str], float]:
-    """(table, row key, split, metric) -> the paper's number, in the paper's units (%, KL raw)."""
-    text = resources.files("benchmark.results").joinpath(PAPER_REFERENCE).read_text()
-    return {(r["table"], r["row"], r["split"], r["metric"]): float(r["value"]) for r in csv.DictReader(io.StringIO(text))}
-
-
-def collect_results(sources: Sequence[Path]) -> list[Path]:
-    """Result files under ``sources``: run folders' ``result.json`` (recursively) and
-    ``leaderboards/<dataset>/<protocol>/results/*.json``; a file source is taken as is."""
-    found: set[Path] = set()
-    for source in sources:
-        if source.is_file():
-            found.add(source.resolve())
-        elif source.is_dir():
-            found.update(p.resolve() for p in source.rglob(RESULT_FILE))
-            decision = ARTIFACT_NAMES["decision"].format(row="")      # a published decision is no result
-            found.update(p.resolve() for p in source.rglob("results/*.json") if not p.name.endswith(decision))
-        else:
-            raise BenchmarkError(f"result source {source} does not exist (give run folders, leaderboards or result files)")
-    return sorted(found)
-
-
-def publish_result(result_file: Path, leaderboard_root: Path) -> Path:
-    """Copy one result to ``<root>/<dataset>/<protocol>/results/<row-key>__<split>.json``."""
-    return _publish(load_result(result_file), leaderboard_root)
-
-
-def publish_results(result_files: Sequence[Path], leaderboard_root: Path) -> list[Path]:
-    """Publish several runs' results; two different runs for one (row, split) are an error
-    naming both, since they share one leaderboard file and the later would silently win."""
-    records = _load(result_files)
-    for group in _groups(records).values():
-        _index(group)
-    return [_publish(r, leaderboard_root) for r in records]
-
-
-
-
-def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:
-    source = Path(record.source)
-    row = RowKey.of(record).text
-    folder = leaderboard_root / record.data.name / record.protocol / "results"
-    target = folder / f"{row}__{record.split.name}.json"
-    if target.resolve() != source.resolve():
-        for kind, artifact in record.artifacts.items():
-            published = folder / ARTIFACT_NAMES[kind].format(row=row, split=record.split.name)
-            _publish_artifact(source.parent / artifact["file"], published, artifact["sha256"], record)
-        atomic_write_bytes(target, source.read_bytes())
-    return target
-
-
-def _publish_artifact(file: Path, target: Path, sha256: str, record: ResultRecord) -> None:
-    """Copy a run's predictions or weights beside its published result, refusing a file whose
-    bytes no longer match the hash its result recorded (a table must not point at other numbers)."""
-    import hashlib
-
-    if not file.is_file():
-        raise BenchmarkError(f"{record.source} lists {file} as an artifact, but it is missing")
-    data = file.read_bytes()  # read once: the bytes hashed are the bytes published
-    actual = hashlib.sha256(data).hexdigest()
-    if actual != sha256:
-        raise BenchmarkError(f"{file} has sha256 {actual[:12]}…, but {record.source} recorded {sha256[:12]}…; "
-                             "it was changed after evaluation")
-    atomic_write_bytes(target, data)
-
-
-def _load(result_files: Sequence[Path]) -> list[ResultRecord]:
-    """Each file once, in path order (deterministic output)."""
-    return [load_result(Path(p)) for p in sorted({str(p) for p in result_files})]
-
-
-def _groups(records: list[ResultRecord]) -> dict[tuple[str, str], list[ResultRecord]]:
-    """Records by (dataset name, protocol): the unit that shares tables and a leaderboard folder."""
-    groups: dict[tuple[str, str], list[ResultRecord]] = defaultdict(list)
-    for r in records:
-        groups[(r.data.name, r.protocol)].append(r)
-    return groups
-
-
-def _check_comparable(records: list[ResultRecord]) -> None:
-    first = records[0]
-    for r in records[1:]:
-        if r.data.labels_hash != first.data.labels_hash:
-            raise BenchmarkError(
-                f"results of dataset {first.data.name!r} disagree on labels_hash: {first.data.labels_hash} "
-                f"({first.source}) vs {r.data.labels_hash} ({r.source}); they cannot share a table"
-            )
-    by_split: dict[str, ResultRecord] = {}
-    for r in records:
-        seen = by_split.setdefault(r.split.name, r)
-        if seen.split.sha256 != r.split.sha256:
-            raise BenchmarkError(
-                f"results for split {r.split.name!r} come from different split files: sha256 {seen.split.sha256} "
-                f"({seen.source}) vs {r.split.sha256} ({r.source}); they cannot share a table"
-            )
-
-
-def _index(records: list[ResultRecord]) -> dict[tuple[RowKey, str], ResultRecord]:
-    index: dict[tuple[RowKey, str], ResultRecord] = {}
-    for r in records:
-        slot = (RowKey.of(r), r.split.name)
-        seen = index.setdefault(slot, r)
-        if seen.run_id != r.run_id:
-            raise BenchmarkError(
-                f"two results for row {slot[0].text} on {slot[1]}: run {seen.run_id} ({seen.source}) and "
-                f"run {r.run_id} ({r.source}); keep one (publish_result replaces a leaderboard entry)"
-            )
-    return index
 
 
 def _prior_rows(index: dict[tuple[RowKey, str], ResultRecord]) -> tuple[Row, ...]:
@@ -613,9 +368,9 @@ def build_tables(result_files: Sequence[Path], out_root: Path) -> list[Path]:
         raise BenchmarkError("no result files to build tables from (see collect_results)")
     written: list[Path] = []
     pages: list[html.PageGroup] = []
-    for (dataset, protocol), group in sorted(_groups(_load(result_files)).items()):
-        _check_comparable(group)
-        index = _index(group)
+    for (dataset, protocol), group in sorted(group_results(load_results(result_files)).items()):
+        check_comparable(group)
+        index = index_results(group)
         folder = out_root / dataset / protocol
         unique = sorted(index.values(), key=lambda r: (RowKey.of(r).text, r.split.name))
         page_tables = []

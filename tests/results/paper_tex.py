@@ -5,7 +5,7 @@ import re
 from pathlib import Path
 
 from benchmark.results.schema import SPLITS
-from benchmark.results.tables import TABLES
+from benchmark.results.table_specs import TABLES
 
 FIXTURE = Path(__file__).parent / "fixtures" / "paper_tables.tex"
 _NUMBER = re.compile(r"^\d+\.\d+$")

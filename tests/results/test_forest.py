@@ -6,7 +6,8 @@ from pathlib import Path
 
 from benchmark.results.forest import FOREST_METRICS, PlotRow, stem, write_comparisons
 from benchmark.results.schema import validate_result
-from benchmark.results.tables import REFERENCE_ROW, build_tables
+from benchmark.results.table_specs import REFERENCE_ROW
+from benchmark.results.tables import build_tables
 from tests.results.result_factory import result_dict
 from tests.results.test_replicates import _kl, _predictions, _record
 

@@ -10,7 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from benchmark.results.tables import TABLES, build_tables, collect_results
+from benchmark.results.publish import collect_results
+from benchmark.results.table_specs import TABLES
+from benchmark.results.tables import build_tables
 from tests.results.result_factory import result_dict
 
 ROOT = Path(__file__).parents[2]

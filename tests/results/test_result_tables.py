@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 
 from benchmark.errors import BenchmarkError
-from benchmark.results.tables import TABLES, build_tables, collect_results, paper_reference, publish_result
+from benchmark.results.publish import collect_results, publish_result
+from benchmark.results.table_specs import TABLES, paper_reference
+from benchmark.results.tables import build_tables
 from tests.results.paper_tex import parse_paper_tables
 from tests.results.result_factory import result_dict
 
@@ -70,7 +72,7 @@ def test_golden_markdown_latex_csv(runs: list[Path], tmp_path: Path) -> None:
 
 def test_the_prior_note_comes_with_a_prior_row(runs: list[Path], tmp_path: Path) -> None:
     """The prior's F1 beats every model on synth_small: a table showing it says it is input-blind."""
-    from benchmark.results.tables import PRIOR_NOTE
+    from benchmark.results.table_specs import PRIOR_NOTE
 
     build_tables(runs, tmp_path / "with")
     build_tables([p for p in runs if "prior" not in p.parent.name], tmp_path / "without")

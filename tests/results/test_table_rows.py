@@ -1,4 +1,4 @@
-"""The rows of Tables 1 and 2 (benchmark/results/tables.py) are exactly the runs of the experiments
+"""The rows of Tables 1 and 2 (benchmark/results/table_specs.py) are exactly the runs of the experiments
 that fill them (benchmark/conf/experiment/paper_table*.yaml), on the tables' splits."""
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import pytest
 from hydra import compose, initialize_config_module
 
 from benchmark.results.schema import SPLITS
-from benchmark.results.tables import PRIOR_MODEL, TABLES, RowKey
+from benchmark.results.table_specs import PRIOR_MODEL, TABLES, RowKey
 from benchmark.train.experiments import entry_overrides
 
 #: Each table and the experiment that runs its rows (the supplement's tables reuse these rows).

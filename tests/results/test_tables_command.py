@@ -11,7 +11,7 @@ from benchmark.avoid.report import SCHEMA_VERSION as AVOIDANCE_SCHEMA
 from benchmark.avoid.report import publish_avoidance
 from benchmark.cli import main
 from benchmark.errors import BenchmarkError
-from benchmark.results.tables import publish_results
+from benchmark.results.publish import publish_results
 from tests.results.result_factory import result_dict
 
 

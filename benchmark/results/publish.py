@@ -1,0 +1,117 @@
+"""Publishing results into a board folder: collecting result files, copying each with its artifacts
+(predictions, KL terms, weights, decision) checked against the hashes its result recorded."""
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+from benchmark.atomic import atomic_write_bytes
+from benchmark.errors import BenchmarkError
+from benchmark.results.runs import ARTIFACT_NAMES
+from benchmark.results.schema import RESULT_FILE, ResultRecord, load_result
+from benchmark.results.table_specs import RowKey
+
+
+def collect_results(sources: Sequence[Path]) -> list[Path]:
+    """Result files under ``sources``: run folders' ``result.json`` (recursively) and
+    ``leaderboards/<dataset>/<protocol>/results/*.json``; a file source is taken as is."""
+    found: set[Path] = set()
+    for source in sources:
+        if source.is_file():
+            found.add(source.resolve())
+        elif source.is_dir():
+            found.update(p.resolve() for p in source.rglob(RESULT_FILE))
+            decision = ARTIFACT_NAMES["decision"].format(row="")      # a published decision is no result
+            found.update(p.resolve() for p in source.rglob("results/*.json") if not p.name.endswith(decision))
+        else:
+            raise BenchmarkError(f"result source {source} does not exist (give run folders, leaderboards or result files)")
+    return sorted(found)
+
+
+def publish_result(result_file: Path, leaderboard_root: Path) -> Path:
+    """Copy one result to ``<root>/<dataset>/<protocol>/results/<row-key>__<split>.json``."""
+    return _publish(load_result(result_file), leaderboard_root)
+
+
+def publish_results(result_files: Sequence[Path], leaderboard_root: Path) -> list[Path]:
+    """Publish several runs' results; two different runs for one (row, split) are an error
+    naming both, since they share one leaderboard file and the later would silently win."""
+    records = load_results(result_files)
+    for group in group_results(records).values():
+        index_results(group)
+    return [_publish(r, leaderboard_root) for r in records]
+
+
+
+
+def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:
+    source = Path(record.source)
+    row = RowKey.of(record).text
+    folder = leaderboard_root / record.data.name / record.protocol / "results"
+    target = folder / f"{row}__{record.split.name}.json"
+    if target.resolve() != source.resolve():
+        for kind, artifact in record.artifacts.items():
+            published = folder / ARTIFACT_NAMES[kind].format(row=row, split=record.split.name)
+            _publish_artifact(source.parent / artifact["file"], published, artifact["sha256"], record)
+        atomic_write_bytes(target, source.read_bytes())
+    return target
+
+
+def _publish_artifact(file: Path, target: Path, sha256: str, record: ResultRecord) -> None:
+    """Copy a run's predictions or weights beside its published result, refusing a file whose
+    bytes no longer match the hash its result recorded (a table must not point at other numbers)."""
+    import hashlib
+
+    if not file.is_file():
+        raise BenchmarkError(f"{record.source} lists {file} as an artifact, but it is missing")
+    data = file.read_bytes()  # read once: the bytes hashed are the bytes published
+    actual = hashlib.sha256(data).hexdigest()
+    if actual != sha256:
+        raise BenchmarkError(f"{file} has sha256 {actual[:12]}…, but {record.source} recorded {sha256[:12]}…; "
+                             "it was changed after evaluation")
+    atomic_write_bytes(target, data)
+
+
+def load_results(result_files: Sequence[Path]) -> list[ResultRecord]:
+    """Each file once, in path order (deterministic output)."""
+    return [load_result(Path(p)) for p in sorted({str(p) for p in result_files})]
+
+
+def group_results(records: list[ResultRecord]) -> dict[tuple[str, str], list[ResultRecord]]:
+    """Records by (dataset name, protocol): the unit that shares tables and a leaderboard folder."""
+    groups: dict[tuple[str, str], list[ResultRecord]] = defaultdict(list)
+    for r in records:
+        groups[(r.data.name, r.protocol)].append(r)
+    return groups
+
+
+def check_comparable(records: list[ResultRecord]) -> None:
+    first = records[0]
+    for r in records[1:]:
+        if r.data.labels_hash != first.data.labels_hash:
+            raise BenchmarkError(
+                f"results of dataset {first.data.name!r} disagree on labels_hash: {first.data.labels_hash} "
+                f"({first.source}) vs {r.data.labels_hash} ({r.source}); they cannot share a table"
+            )
+    by_split: dict[str, ResultRecord] = {}
+    for r in records:
+        seen = by_split.setdefault(r.split.name, r)
+        if seen.split.sha256 != r.split.sha256:
+            raise BenchmarkError(
+                f"results for split {r.split.name!r} come from different split files: sha256 {seen.split.sha256} "
+                f"({seen.source}) vs {r.split.sha256} ({r.source}); they cannot share a table"
+            )
+
+
+def index_results(records: list[ResultRecord]) -> dict[tuple[RowKey, str], ResultRecord]:
+    index: dict[tuple[RowKey, str], ResultRecord] = {}
+    for r in records:
+        slot = (RowKey.of(r), r.split.name)
+        seen = index.setdefault(slot, r)
+        if seen.run_id != r.run_id:
+            raise BenchmarkError(
+                f"two results for row {slot[0].text} on {slot[1]}: run {seen.run_id} ({seen.source}) and "
+                f"run {r.run_id} ({r.source}); keep one (publish_result replaces a leaderboard entry)"
+            )
+    return index
