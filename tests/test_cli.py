@@ -1,6 +1,8 @@
 import pytest
 
-from benchmark.cli import COMMAND_KEYS, COMMANDS, _parse_shard, main
+from benchmark._cli import COMMANDS, command_module
+from benchmark._cli.generate import _parse_shard
+from benchmark.cli import main, usage
 from benchmark.errors import BenchmarkError
 from tests.cli_helpers import cli_fails as _fails
 
@@ -144,5 +146,20 @@ def test_every_command_has_its_own_help(command, capsys):
     main([command, "--help"])
     out = capsys.readouterr().out
     assert out.startswith(f"usage: copilot-bench {command} ") and "settings it reads" in out
-    assert command in COMMAND_KEYS and all(f"  {k}\n" in out for k in COMMAND_KEYS[command])
+    module = command_module(command)
+    assert module.KEYS and all(f"  {k}\n" in out for k in module.KEYS)
+    assert module.SUMMARY in out and f"  {command} " in usage()    # one module says it, help and usage read it
     assert len(out.splitlines()) < 20
+
+
+def test_every_command_module_is_whole() -> None:
+    """A command is one module under benchmark/_cli: its summary, keys and main, and nothing registered twice."""
+    from pathlib import Path
+
+    import benchmark._cli as package
+
+    files = {p.stem for p in Path(package.__file__).parent.glob("*.py")} - {"__init__"}
+    assert files == set(COMMANDS.values())
+    for name in COMMANDS:
+        module = command_module(name)
+        assert callable(module.main) and isinstance(module.SUMMARY, str) and isinstance(module.EXAMPLE, str)

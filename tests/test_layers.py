@@ -22,7 +22,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("results", ("results",)),
     ("evaluation", ("eval",)),
     ("training", ("train",)),
-    ("applications", ("avoid", "video", "profiling", "listing", "validation", "cli")),
+    ("applications", ("avoid", "video", "profiling", "listing", "validation", "_cli", "cli")),
 )
 #: ``baselines`` sits beside layer 1: a plug-in adapter needs nothing else, and no harness module imports it.
 ADAPTER_IMPORTS = ("constants", "errors", "contract", "registry")
