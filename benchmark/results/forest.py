@@ -19,7 +19,13 @@ from benchmark.constants import SPLIT_TITLE
 from benchmark.metrics import PERCENT, metric_info
 from benchmark.results import plots
 from benchmark.results.plots import plt
-from benchmark.results.replicates import PAIRED_METRICS, paired_difference, pairing_problem
+from benchmark.results.replicates import (
+    PAIRED_METRICS,
+    interval_kind,
+    paired_difference,
+    pairing_problem,
+    stored_replicates,
+)
 from benchmark.results.schema import SPLITS, ResultRecord
 
 #: The forest plots, one per metric (file ``forest_<metric with @ as _>.png``).
@@ -86,7 +92,8 @@ def _forest(rows: Sequence[PlotRow], metric: str, path: Path) -> Path | None:
         ax.grid(axis="x", alpha=0.3)
     axes[0][0].set_yticks(range(len(shown)), [r.label for r in shown], fontsize=8)
     axes[0][0].set_ylim(len(shown) - 0.5, -0.5)
-    handles = [Line2D([], [], color=_POINT, marker="o", label="measured, 95 % sequence-bootstrap interval")]
+    kind = interval_kind([rec for r in shown for rec in r.results.values()])
+    handles = [Line2D([], [], color=_POINT, marker="o", label=f"measured, 95 % {kind}")]
     if any(metric == m for r in shown for _, m in r.paper):
         handles.append(Line2D([], [], color=_PAPER, marker="x", linestyle="none", label="paper (COPILOT, ICCV 2023)"))
     handles.append(Line2D([], [], color=_FLOOR, linestyle="--", label="prior floor"))
@@ -131,7 +138,9 @@ def _paired(rows: Sequence[PlotRow], reference: PlotRow, split: str, path: Path)
     notes = ["blue: the 95 % paired interval excludes 0; grey: it does not"]
     notes += [f"— = not paired: {reason}" for reason in reasons]
     fig.text(0.01, 0.01, "\n".join(notes), fontsize=7, color=_FLOOR, va="bottom")
-    fig.suptitle(f"Row minus {reference.label}, {SPLIT_TITLE[split].lower()} (paired sequence bootstrap)", fontsize=11)
+    stored = stored_replicates(base)          # every pairing drawn shares its unit (pairing_problem)
+    unit = stored.unit if stored is not None else "sequence"
+    fig.suptitle(f"Row minus {reference.label}, {SPLIT_TITLE[split].lower()} (paired {unit} bootstrap)", fontsize=11)
     fig.tight_layout(rect=(0, 0.04 + 0.025 * len(notes), 1, 1))
     return plots.save_png(fig, path)
 

@@ -166,7 +166,8 @@ def render_page(groups: list[PageGroup]) -> str:
            "<title>copilot-bench leaderboards</title>", f"<style>\n{_STYLE}\n</style>", "</head>", "<body>",
            "<h1>copilot-bench leaderboards</h1>",
            "<p>Written by <code>copilot-bench tables</code> from the result files listed below, and nothing else. "
-           "Cells: value [95 % sequence-bootstrap interval]; Col, Prec, Rec, F1 and AUROC in %, KL in nats.</p>",
+           "Cells: value [95 % bootstrap interval; each table's note says what it resampled]; Col, Prec, Rec, F1 and "
+           "AUROC in %, KL in nats.</p>",
            "<nav><ul>"]
     out += [f'<li><a href="#{escape(g.anchor)}">{escape(g.dataset)} / {escape(g.protocol)}</a></li>' for g in groups]
     out.append("</ul></nav>")

@@ -14,14 +14,16 @@ from __future__ import annotations
 
 import base64
 import binascii
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from benchmark.constants import SPLIT_SHORT
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import Scores, paired_summary
-from benchmark.results.schema import ResultRecord
+from benchmark.results.schema import SPLITS, ResultRecord
 
 #: The metrics whose replicates a result keeps: the headline metrics the comparison pictures show.
 PAIRED_METRICS: tuple[str, ...] = ("col_acc", "f1@4", "f1@10", "kl", "col_auroc")
@@ -133,3 +135,17 @@ def paired_difference(a: ResultRecord, b: ResultRecord, metric: str) -> PairedDi
     if summary is None:
         raise BenchmarkError(f"cannot pair {a.source} with {b.source} on {metric}: undefined in every replicate")
     return PairedDifference(**summary)
+
+
+def interval_kind(records: Sequence[ResultRecord]) -> str:
+    """What the intervals of ``records`` resampled, for a table's note or a picture's legend:
+    "sequence-bootstrap interval" where every result resampled sequences, else the unit per split."""
+    units = {}
+    for r in records:
+        stored = stored_replicates(r)
+        units.setdefault(r.split.name, set()).add("sequence" if stored is None else stored.unit)
+    if all(u == {"sequence"} for u in units.values()):
+        return "sequence-bootstrap interval"
+    named = {"sequence": "sequences", "scene": "scenes, then sequences within them"}
+    return "bootstrap interval; resampled: " + ", ".join(
+        f"{SPLIT_SHORT[s]} {' / '.join(named[u] for u in sorted(units[s]))}" for s in SPLITS if s in units)

@@ -32,6 +32,7 @@ from benchmark.metrics import metric_info
 from benchmark.results import forest, html, plots
 from benchmark.results.formats import MISSING, UNDEFINED, digits, tex_escape
 from benchmark.results.publish import check_comparable, group_results, index_results, load_results
+from benchmark.results.replicates import interval_kind
 from benchmark.results.schema import SPLITS, ResultRecord
 from benchmark.results.table_specs import (
     PRIOR_MODEL,
@@ -138,21 +139,6 @@ def _headers(spec: TableSpec) -> list[str]:
     return [*spec.label_headers, "Source", *(f"{t} ({SPLIT_SHORT[s]})" for s in SPLITS for t in titles)]
 
 
-def _interval_kind(records: list[ResultRecord]) -> str:
-    """What the intervals resampled: sequences everywhere, or per split where scenes were resampled."""
-    from benchmark.results.replicates import stored_replicates
-
-    units = {}
-    for r in records:
-        stored = stored_replicates(r)
-        units.setdefault(r.split.name, set()).add("sequence" if stored is None else stored.unit)
-    if all(u == {"sequence"} for u in units.values()):
-        return "sequence-bootstrap interval"
-    named = {"sequence": "sequences", "scene": "scenes, then sequences within them"}
-    return "bootstrap interval; resampled: " + ", ".join(
-        f"{SPLIT_SHORT[s]} {' / '.join(named[u] for u in sorted(units[s]))}" for s in SPLITS if s in units)
-
-
 def _preamble(spec: TableSpec, records: list[ResultRecord]) -> list[str]:
     first = records[0]
     hashes = {r.split.name: r.split.sha256 for r in records}
@@ -161,7 +147,7 @@ def _preamble(spec: TableSpec, records: list[ResultRecord]) -> list[str]:
         f"Dataset `{first.data.name}` (labels {first.data.labels_hash[:12]}), protocol `{first.protocol}`; "
         + "; ".join(f"{SPLIT_SHORT[s]} = {SPLIT_TITLE[s]} (split {hashes[s][:12]})" for s in SPLITS if s in hashes)
         + ".",
-        f"Cells: value [95 % {_interval_kind(records)}]; Col, Prec, Rec, F1 in %, KL raw. "
+        f"Cells: value [95 % {interval_kind(records)}]; Col, Prec, Rec, F1 in %, KL raw. "
         f"{paper}{MISSING} = no result, {UNDEFINED} = undefined. "
         "Wall s = train + eval seconds of the run.",
         *([PRIOR_NOTE] if any(r.model.name == PRIOR_MODEL for r in records) else []),

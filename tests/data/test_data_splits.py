@@ -111,7 +111,9 @@ def test_committed_synth_tiny_split() -> None:
 
 def test_committed_results_record_the_hash_of_the_shipped_split() -> None:
     """The hash is of the file's bytes, not its name: renaming the split kept every recorded hash."""
-    results = sorted((Path(__file__).resolve().parents[2] / "leaderboards").rglob("results/*.json"))
+    from benchmark.results.publish import collect_results
+
+    results = collect_results([Path(__file__).resolve().parents[2] / "leaderboards"])
     assert results
     for path in results:
         record = load_result(path)

@@ -49,14 +49,17 @@ def test_page_is_self_contained_and_every_link_resolves(rebuilt: tuple[Path, lis
     links = [html.unescape(x) for x in re.findall(r'(?:href|src)="([^"#][^"]*)"', page)]
     pictures = [x for x in links if x.endswith(".png")]
     results = [x for x in links if x.endswith(".json")]
-    assert len(results) == len(list(board.glob("*/*/results/*.json"))) > 0
+    assert len(results) == len(collect_results([board])) > 0      # every result; a published decision is none
     assert {Path(x).name for x in pictures} >= {"forest_col_acc.png", "forest_kl.png", "pr_unseen_scenes.png",
                                                  "reliability_unseen_motions.png"}
     for link in links:
         assert (board / link).is_file(), link
-    for name in (*(spec.name for spec in TABLES), "claims"):
-        assert f'id="synth_small-cpu-{name}-table"' in page
-    assert page.count('<table class="sortable"') == len(TABLES) + 1     # every table, and the claims
+    boards = sorted({p.parent.relative_to(board).as_posix() for p in board.glob("*/*/results")})
+    assert boards == ["synth_scenes/cpu", "synth_small/cpu"]
+    for prefix in (b.replace("/", "-") for b in boards):
+        for name in (*(spec.name for spec in TABLES), "claims"):
+            assert f'id="{prefix}-{name}-table"' in page
+    assert page.count('<table class="sortable"') == len(boards) * (len(TABLES) + 1)   # every table, and the claims
     first = json.loads(collect_results([board])[0].read_text())
     for value in (*(first["data"][k] for k in ("dataset_hash", "labels_hash", "frames_hash")), first["split"]["sha256"]):
         assert value in page, value

@@ -138,7 +138,9 @@ def test_optional_settings_and_kl() -> None:
 
 
 def test_committed_leaderboard_results_still_load() -> None:
-    files = sorted((Path(__file__).resolve().parents[2] / "leaderboards").rglob("results/*.json"))
+    from benchmark.results.publish import collect_results
+
+    files = collect_results([Path(__file__).resolve().parents[2] / "leaderboards"])
     records = [load_result(f) for f in files]  # results made before `settings` existed load too
     assert records and all(r.settings == {} or r.settings["protocol"]["name"] == r.protocol for r in records)
 
