@@ -53,3 +53,10 @@ def test_kl_is_scored_from_the_terms_without_the_maps(capsys, tiny_data_root: Pa
     pd.read_parquet(folder / "kl_terms.parquet").rename(columns={"kl_sum": "x"}).to_parquet(alone / "kl_terms.parquet")
     cli_fails(capsys, ["score", str(alone / "predictions.parquet"), "data=synth_tiny", f"paths.data={tiny_data_root}"],
               "has columns", "expected ['sample_id', 'kl_sum', 'kl_count', 'kl_uniform']")
+    terms = pd.read_parquet(folder / "kl_terms.parquet")
+    terms.assign(kl_sum=float("nan")).to_parquet(alone / "kl_terms.parquet", index=False)
+    cli_fails(capsys, ["score", str(alone / "predictions.parquet"), "data=synth_tiny", f"paths.data={tiny_data_root}"],
+              "holds non-finite sums or negative counts")
+    (alone / "kl_terms.parquet").write_bytes(b"not parquet")
+    cli_fails(capsys, ["score", str(alone / "predictions.parquet"), "data=synth_tiny", f"paths.data={tiny_data_root}"],
+              "cannot read KL terms file")
