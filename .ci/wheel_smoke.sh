@@ -15,6 +15,7 @@ cb="$work/venv/bin/copilot-bench"
 "$cb" generate data=synth_tiny workers=2 >/dev/null
 shipped="$repo/leaderboards/synth_small/cpu/results/copilot_3d_st-root-rgb-map.model.pt"
 folder="$("$cb" evaluate "$shipped" data=synth_tiny subset=all bootstrap.replicates=50 paths.runs="$work/runs" | tail -n 1)"
-"$cb" score "$folder" data=synth_tiny subset=all bootstrap.replicates=50 | head -n 2
+"$cb" score "$folder" data=synth_tiny subset=all bootstrap.replicates=50 >"$work/score.txt"
+head -n 2 "$work/score.txt"
 "$cb" run model=prior data=synth_tiny protocol=smoke paths.runs="$work/runs" bootstrap.replicates=50 | tail -n 1
 echo "wheel smoke test passed: $(ls "$work"/dist)"

@@ -131,6 +131,20 @@ def _fail(message: str) -> None:
 _SPACE_ERRORS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 
+#: The exit status of a process ended by SIGPIPE (128 + 13), as Unix tools report it.
+_READER_GONE = 141
+
+
+def _reader_gone() -> None:
+    """The reader of our output stopped (``| head``): stop quietly, as Unix tools do, with no traceback.
+
+    Standard output is pointed at /dev/null first, so the interpreter's final flush cannot fail again.
+    """
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    raise SystemExit(_READER_GONE)
+
+
 def _os_error(exc: OSError) -> str:
     """A file system error (a read-only or full folder, a path under a file) as one line naming the path."""
     target = f"{exc.filename} -> {exc.filename2}" if exc.filename2 else str(exc.filename)
@@ -184,6 +198,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             module.main(cfg)
         except BenchmarkError as exc:
             _fail(str(exc))
+        except BrokenPipeError:
+            _reader_gone()
         except OSError as exc:
             if exc.errno in _SPACE_ERRORS:       # a full disk or a file-size limit: the user's to fix, one line
                 _fail(f"{exc.strerror or 'no space left'}{f': {exc.filename}' if exc.filename else ''} "

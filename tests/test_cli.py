@@ -163,3 +163,20 @@ def test_every_command_module_is_whole() -> None:
     for name in COMMANDS:
         module = command_module(name)
         assert callable(module.main) and isinstance(module.SUMMARY, str) and isinstance(module.EXAMPLE, str)
+
+
+def test_a_reader_that_stops_early_ends_the_command_quietly():
+    """``copilot-bench ls adapters | head -c 1``: no traceback, the SIGPIPE status Unix tools give."""
+    import os
+    import subprocess
+    import sys
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first line is written
+    try:
+        proc = subprocess.run([sys.executable, "-m", "benchmark.cli", "ls", "adapters"], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=300)
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 141, proc.stderr[-2000:]
+    assert proc.stderr == ""
