@@ -86,4 +86,8 @@ PAPER_AVOIDED: Final[dict[str, float]] = {name: float(e["paper_avoided"]) for na
                                           if e["paper_avoided"] is not None}
 #: Input modalities an adapter can read.
 MODALITIES: Final[tuple[str, ...]] = ("rgb", "depth")
+#: The subsets every split file holds (what ``make-split`` writes).
 SUBSETS: Final[tuple[str, ...]] = ("train", "val", "test_unseen_motions", "test_unseen_scenes")
+#: Every subset a split file may hold: those, and the test subset a split YAML adds beyond them.
+ALL_SUBSETS: Final[tuple[str, ...]] = (*SUBSETS, *dict.fromkeys(s for s in SPLIT_TEST_SUBSET.values()
+                                                              if s not in SUBSETS))

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from benchmark.atomic import atomic_write_bytes
-from benchmark.constants import SUBSETS
+from benchmark.constants import ALL_SUBSETS, SUBSETS
 from benchmark.data.format import Dataset
 from benchmark.data.paths import check_not_corpus, load_tier_config, tier_names
 from benchmark.errors import BenchmarkError, unknown_name
@@ -102,6 +102,7 @@ def read_split(path: Path) -> Split:
         raw = path.read_bytes()
         d = json.loads(raw)
         subsets = {k: [str(s) for s in d["subsets"][k]] for k in SUBSETS}
+        subsets |= {k: [str(s) for s in d["subsets"][k]] for k in ALL_SUBSETS[len(SUBSETS):] if k in d["subsets"]}
         version = _check_version(int(d["version"]))
         split = Split(tier=str(d["tier"]), version=version, dataset_name=str(d["dataset"]),
                       labels_sha256=str(d["labels_sha256"]), subsets=subsets,

@@ -23,7 +23,7 @@ import torch
 from omegaconf import DictConfig
 
 from benchmark.atomic import sha256_file
-from benchmark.constants import SPLIT_TEST_SUBSET, SUBSETS
+from benchmark.constants import ALL_SUBSETS, SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.eval.decision import FIXED, decision_for_checkpoint, decision_setting
 from benchmark.results.evaluation import EVALUATION_FILE, EvaluationRecord
@@ -81,7 +81,7 @@ def subset_split(dataset: Any, subset: str | None, default_split: str) -> tuple[
     file needed); another name is a subset of the dataset's split file, checked against the dataset."""
     from benchmark.data.splits import CORPUS_SUBSET, check_split_matches, split_for_dataset, whole_dataset_split
 
-    valid = [*SUBSETS, CORPUS_SUBSET]
+    valid = [*ALL_SUBSETS, CORPUS_SUBSET]
     if subset is not None and subset not in valid:
         raise unknown_name("subset", subset, valid)
     if subset == CORPUS_SUBSET:
