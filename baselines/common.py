@@ -23,7 +23,7 @@ from benchmark.errors import BenchmarkError, unknown_name
 #: Input channels per modality.
 CHANNELS: dict[str, int] = {"rgb": 3, "depth": 1}
 #: Per-modality (mean, std) that ``standardize`` removes: the statistics of synth_small's
-#: training windows (600 random windows, all views and frames; scripts/recipe.py --stats):
+#: training windows (600 random windows, all views and frames; research/recipe.py --stats):
 #: RGB 0.35 / 0.125 in every channel, depth 1.7 m / 1.1 m. Raw [0, 1] RGB has a shared offset and a
 #: pixel std of about 0.13, so without this every patch token is dominated by one shared direction
 #: (docs/protocol.md, "The CPU recipe").
@@ -356,7 +356,7 @@ class TransformerAdapter(nn.Module):
 
     def features(self, frames: Tensor) -> Tensor:
         """The backbone's normalised output tokens ``[B, V, T, N, D]``: what both branches read (and what
-        scripts/distill_probe.py pretrains)."""
+        research/distill_probe.py pretrains)."""
         x = self.embed(standardize(frames, self.modality) if self.cfg.input_norm else frames)
         for block in self.blocks:
             x = block(x)

@@ -1,5 +1,11 @@
-"""Shared test helper for CLI error paths (``from tests.cli_helpers import cli_fails`` in every test folder)."""
+"""Shared test helpers: CLI error paths (``from tests.cli_helpers import cli_fails`` in every test folder) and
+loading a script of ``scripts/`` or ``research/`` as a module."""
 from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -16,3 +22,12 @@ def cli_fails(capsys, args, *fragments) -> str:
     for fragment in fragments:
         assert fragment in err, err
     return err
+
+
+def load_script(path: Path) -> ModuleType:
+    """A script file as a module, called in-process (a subprocess would re-import torch)."""
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module

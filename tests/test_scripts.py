@@ -3,6 +3,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from tests.cli_helpers import load_script
+
 ROOT = Path(__file__).parents[1]
 
 
@@ -17,14 +19,6 @@ def _refused(script: str, *args: str) -> str:
     out = subprocess.run([sys.executable, f"scripts/{script}", *args], cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 2, out.stderr
     return out.stderr
-
-
-def test_recipe_names_an_unknown_variant():
-    assert "unknown variant 'final_nope'; valid: before, norm," in _refused("recipe.py", "final_nope")
-
-
-def test_distill_probe_refuses_no_pretraining():
-    assert "--pretrain-steps must be at least 1, got 0" in _refused("distill_probe.py", "--pretrain-steps", "0")
 
 
 def test_pretrain_backbone_refuses_bad_arguments_and_an_existing_file(tmp_path):
@@ -105,66 +99,8 @@ def test_pretrain_backbone_pools_a_corpus_and_refuses_one_that_repeats_the_bench
                         dataclasses.replace(dataset, meta=imported))   # no seeds: different names suffice
 
 
-def test_recipe_refuses_a_model_key_without_a_value_and_names_its_runs_by_them():
-    assert "--model-key 'map' is not KEY=VALUE (e.g. map=false, modality=depth)" in _refused(
-        "recipe.py", "--model-key", "map", "cpu12")
-    recipe = _script("recipe")
-    overrides = recipe.overrides_for("cpu12", "copilot_4d_stv_full", None, ("map=false",))
-    assert overrides[:3] == ["model=copilot_4d_stv_full", "model.map=false", "protocol=cpu"]
-
-
-def test_budget_curve_names_an_unknown_model():
-    assert "invalid choice: 'vit'" in _refused("budget_curve.py", "--model", "vit")
-
-
-def test_budget_curve_scales_the_cpu_protocols_own_epochs(monkeypatch, tmp_path):
-    """The 1x point is the shipped protocol's budget (it was a hard-coded 6 after the protocol moved on),
-    and each point trains in a folder named by its epochs, so a changed budget never reuses another's."""
-    from benchmark.conf import compose_option
-
-    script = _script("budget_curve")
-    cpu = compose_option("protocol", "cpu")
-    assert script.protocol_epochs() == int(cpu["max_epochs"])
-    assert script.windows_per_epoch(script.cpu_protocol()) == int(cpu["limit_train_batches"]) * int(cpu["batch_size"])
-    calls = []
-    monkeypatch.setattr(script, "cli", calls.append)
-    script.run_point("time2col", 2, runs=tmp_path, base_runs=None, epochs=12)
-    assert "protocol.max_epochs=24" in calls[0] and f"paths.runs={tmp_path / '24ep'}" in calls[0]
-
-
-def test_budget_curve_names_the_file_a_line_started_from():
-    """The divided and the joint backbone share a recipe; their lines must not share a legend entry."""
-    script = _script("budget_curve")
-    assert script.line_label("4D full", "a.pyth (0123abcd)", None) == "4D full, from a.pyth (0123abcd)"
-    assert script.line_label("4D full", "a.pyth (0123abcd)", None) != script.line_label("4D full", "b.pyth (4567ef01)", None)
-    assert script.line_label("Time2Col", "random weights", "col 5") == "Time2Col (col 5)"
-
-
-def test_budget_curve_names_a_fine_tunes_lr_scale_so_its_points_are_another_line():
-    """Two trainings that differ only in init_lr_scale are two lines (they collided as one point)."""
-    script = _script("budget_curve")
-    protocol = {"loss_weights": {"col": 5.0, "joint": 0.5}, "optimizer": {"lr": 1e-3, "init_lr_scale": 0.3}}
-    assert script.recipe_of(protocol, pretrained=True) == "col 5, joint 0.5; backbone lr x 0.3"
-    assert script.recipe_of(protocol, pretrained=False) == "col 5, joint 0.5"       # nothing loaded, nothing scaled
-    assert script.recipe_of({**protocol, "optimizer": {"lr": 1e-3}}, pretrained=True) == "col 5, joint 0.5"
-
-
-def test_budget_curve_names_a_recolouring_so_its_points_are_another_line():
-    script = _script("budget_curve")
-    protocol = {"loss_weights": {"col": 5.0}, "optimizer": {"lr": 1e-3}}
-    assert script.recipe_of({**protocol, "augment": {"shuffle": 0.5, "color": 0.0}}, pretrained=False) == "col 5; augment shuffle 0.5"
-    assert script.recipe_of({**protocol, "augment": {"color": 0.0}}, pretrained=False) == "col 5"   # off is no recolouring
-
-
 def _script(name: str):
-    """scripts/<name>.py as a module, called in-process (a subprocess would re-import torch)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
+    return load_script(ROOT / "scripts" / f"{name}.py")
 
 
 def test_bench_runtime_refuses_a_missing_gpu_and_no_warmup(capsys):
@@ -200,72 +136,6 @@ def test_bench_sim_needs_a_run():
     out = subprocess.run([sys.executable, "scripts/bench_sim.py", "--repeat", "0"], cwd=ROOT,
                          capture_output=True, text=True)
     assert out.returncode == 2 and "--repeat must be at least 1, got 0" in out.stderr
-
-
-def test_recipe_refuses_a_variant_measured_with_another_shipped_backbone(tmp_path):
-    import pytest
-
-    from baselines.common import TransformerAdapter
-    from benchmark.atomic import sha256_file
-
-    recipe = _script("recipe")
-    shipped = TransformerAdapter.SHIPPED_INIT
-    have = sha256_file(shipped)[:8]
-    assert have in (recipe.BACKBONE_3K, recipe.BACKBONE_12K)
-    current, other = ("shipped12k", "shipped") if have == recipe.BACKBONE_12K else ("shipped", "shipped12k")
-    recipe.check_backbone(current, shipped)
-    recipe.check_backbone("final", tmp_path / "gone.pyth")  # from scratch: no backbone to check
-    recipe.check_backbone(other, None)  # an adapter that ships no backbone (Time2Col) starts at random
-    with pytest.raises(SystemExit, match=rf"variant '{other}' was measured with the shipped backbone "
-                                         rf"{recipe.VARIANTS[other]['backbone']}, but .* is {have}"):
-        recipe.check_backbone(other, shipped)
-    with pytest.raises(SystemExit, match="is missing; check out a revision"):
-        recipe.check_backbone(current, tmp_path / "gone.pyth")
-
-
-def test_a_recipe_variant_keeps_its_backbone_after_its_adapter_ships_another():
-    """3D ST and 4D full ship the joint backbone; a variant measured on them with the divided file
-    starts from that file through model.init (the same tensors), and one whose file is gone is refused."""
-    import pytest
-
-    from baselines.common import SHIPPED_FILES
-
-    recipe = _script("recipe")
-    joint, divided = SHIPPED_FILES["joint"], SHIPPED_FILES["divided"]
-    assert recipe.init_file("cpu12_lrs0.3", joint) == recipe.BACKBONE_FILES[recipe.BACKBONE_3K]
-    assert Path(recipe.BACKBONE_FILES[recipe.BACKBONE_3K]).absolute() == divided
-    assert recipe.init_file("cpu12_lrs0.3", divided) is None          # still its adapter's shipped file
-    assert recipe.init_file("cpu12_lrs0.3", None) is None             # Time2Col ships none
-    assert recipe.init_file("cpu12_lrs0.3_joint3k", divided) == recipe.JOINT_3K
-    assert f"model.init={recipe.BACKBONE_FILES[recipe.BACKBONE_3K]}" in recipe.overrides_for(
-        "cpu12_lrs0.3", "copilot_4d_stv_full", None)
-    assert not any(o.startswith("model.init=") for o in recipe.overrides_for("cpu12_lrs0.3", "copilot_4d_stv_div", None))
-    recipe.check_backbone("cpu12_lrs0.3", joint)
-    with pytest.raises(SystemExit, match=rf"variant 'shipped12k' was measured with the shipped backbone "
-                                         rf"{recipe.BACKBONE_12K}, but {joint} is {recipe.BACKBONE_JOINT_3K}"):
-        recipe.check_backbone("shipped12k", joint)
-
-
-def test_recipe_checks_a_variants_own_init_file_and_says_how_to_make_it(tmp_path, monkeypatch):
-    """A variant with an ``init`` file is checked against that file, not the adapter's shipped one."""
-    import pytest
-
-    from baselines.common import TransformerAdapter
-    from benchmark.atomic import sha256_file
-
-    recipe = _script("recipe")
-    init = tmp_path / "joint.pyth"
-    monkeypatch.setitem(recipe.INIT_FILES, str(init), "--steps 30 --attention joint")
-    monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": "0123abcd"})
-    with pytest.raises(SystemExit, match=rf"variant 'joint_probe' was measured with the backbone 0123abcd, but "
-                                         rf"{init} is missing; make it with scripts/pretrain_backbone.py "
-                                         rf"--steps 30 --attention joint --out {init}"):
-        recipe.check_backbone("joint_probe", TransformerAdapter.SHIPPED_INIT)
-    init.write_bytes(b"weights")
-    monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": sha256_file(init)[:8]})
-    recipe.check_backbone("joint_probe", TransformerAdapter.SHIPPED_INIT)
-    assert f"model.init={init}" in recipe.overrides_for("joint_probe", "copilot_3d_st", "root")
-    recipe.check_backbone("cpu12_lrs0.3_joint3k", None)     # the committed joint file is the one measured
 
 
 def test_joint_reference_scores_a_constant_joint_set_with_the_tables_f1():
@@ -307,39 +177,6 @@ def test_joint_reference_writes_its_record_and_needs_positive_training_windows(t
 def test_joint_reference_run_needs_a_training_folder(tmp_path):
     assert f"no model.pt in {tmp_path}; --run takes a training folder" in _refused(
         "joint_reference.py", "--run", str(tmp_path))
-
-
-def test_recipe_variants_spell_out_every_lever_the_protocol_sets():
-    """A variant names the same training whatever protocol=cpu's defaults become (joint_pos is 2 there now)."""
-    from hydra import compose, initialize_config_module
-
-    recipe = _script("recipe")
-    with initialize_config_module("benchmark.conf", version_base="1.3"):
-        final = compose("config", overrides=recipe.overrides_for("final", "copilot_3d_st", "root"))
-        joint = compose("config", overrides=recipe.overrides_for("shipped_jointpos2_joint0.5", "time2col", "root"))
-    assert dict(final.protocol.loss_weights) == {"col": 5.0, "joint": 1.0, "map": 1.0, "joint_pos": 1.0}
-    assert final.protocol.pretrained is False
-    assert dict(joint.protocol.loss_weights) == {"col": 5.0, "joint": 0.5, "map": 1.0, "joint_pos": 2.0}
-    # A variant at scale 1 drops the key protocol=cpu sets, so its resolved protocol is the one measured
-    # before the lever existed.
-    assert "init_lr_scale" not in final.protocol.optimizer and "init_lr_scale" not in joint.protocol.optimizer
-    with initialize_config_module("benchmark.conf", version_base="1.3"):
-        scaled = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3", "copilot_3d_st", "root"))
-    assert scaled.protocol.optimizer.init_lr_scale == 0.3 and scaled.protocol.max_epochs == 12
-    # Augmentation is absent unless a variant sets it, so earlier variants resolve as they did.
-    assert "augment" not in scaled.protocol and "augment" not in final.protocol
-    with initialize_config_module("benchmark.conf", version_base="1.3"):
-        color = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_color0.4", "copilot_3d_st", "root"))
-        shuffle = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_shuffle0.5", "time2col", "root"))
-    assert dict(color.protocol.augment) == {"color": 0.4} and dict(shuffle.protocol.augment) == {"shuffle": 0.5}
-
-
-def test_recipe_table_lists_every_committed_variant_and_skips_the_distill_probes_reports():
-    folder = ROOT / "leaderboards/synth_small/cpu/recipe"
-    lines = _script("recipe").table(folder).splitlines()
-    variants = [f for f in folder.glob("*.json") if not f.name.startswith("distill_probe__")]
-    assert len(lines) == 2 + len(variants) and any(f.name.startswith("distill_probe__") for f in folder.glob("*.json"))
-    assert any("| copilot_3d_st | root | cpu12_lrs0.3_joint3k |" in line for line in lines)
 
 
 def test_avoid_side_counts_the_turns_a_map_would_choose_against_the_targets(tiny_data_root, tmp_path):

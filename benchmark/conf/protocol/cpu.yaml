@@ -33,6 +33,6 @@ scheduler: {name: cosine, milestones: [], gamma: 1.0, warmup_fraction: 0.05}
 # names a joint it believes at 1/3 or more (F1@N thresholds each joint at 0.5, and no joint collides
 # in more than a third of the positive windows); the joint term is halved to keep its share of the
 # gradient. Model selection: the col BCE over the whole val subset (626 windows).
-# Measured one change at a time on val: docs/protocol.md, scripts/recipe.py.
+# Measured one change at a time on val: docs/protocol.md, research/recipe.py.
 loss_weights: {col: 5.0, joint: 0.5, map: 1.0, joint_pos: 2.0}
 monitor: {metric: val/col, mode: min}

@@ -1,6 +1,6 @@
 # The paper's model size from random weights, for GPU users without the pretrained files.
 # SGD at 1e-4 (protocol=paper) only fine-tunes; from scratch this uses what the CPU recipe
-# measured (protocol=cpu, scripts/recipe.py): AdamW with weight decay, a linear warm-up then
+# measured (protocol=cpu, research/recipe.py): AdamW with weight decay, a linear warm-up then
 # cosine decay, the col term weighted 5x, colliding joints 2x (joint term halved), selection by
 # the val col BCE, and more epochs. The lr is the CPU recipe's 1e-3 scaled by its width over this
 # one's (96 / 768, Adam's usual 1/width rule), rounded. UNTESTED ON A GPU: no GPU was available

@@ -9,7 +9,7 @@ RGB on the *training* subset (a linear read-out of each token, dropped afterward
 then scored on the whole ``val`` subset; no test subset is read. It is a diagnostic, not a
 protocol: a depth-pretrained RGB model has seen depth labels in training.
 
-    .venv/bin/python scripts/distill_probe.py --model copilot_3d_st --views root --pretrain-steps 600
+    .venv/bin/python research/distill_probe.py --model copilot_3d_st --views root --pretrain-steps 600
 
 The report goes to ``--out`` (leaderboards/synth_small/cpu/recipe/ by default).
 """

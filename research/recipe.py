@@ -6,8 +6,8 @@ the best epoch under the variant's monitor and val col AUROC / Col / F1@4 there,
 time. Trainings live under ``--runs`` (one folder per variant) and are reused when finished, so
 an interrupted campaign continues where it stopped; the summaries go to ``--out`` as JSON.
 
-    .venv/bin/python scripts/recipe.py --model copilot_3d_st --views root before norm init ...
-    .venv/bin/python scripts/recipe.py --table           # the Markdown table of every summary
+    .venv/bin/python research/recipe.py --model copilot_3d_st --views root before norm init ...
+    .venv/bin/python research/recipe.py --table           # the Markdown table of every summary
 """
 from __future__ import annotations
 
@@ -240,7 +240,7 @@ def input_stats(data: Path, *, windows: int = 600, seed: int = 0) -> dict[str, t
     return {"rgb": (float(rgb.mean()), float(rgb.std())), "depth": (float(depth.mean()), float(depth.std()))}
 
 
-#: scripts/distill_probe.py's reports share the summaries' folder; they are no variants.
+#: research/distill_probe.py's reports share the summaries' folder; they are no variants.
 DISTILL_PREFIX = "distill_probe__"
 
 

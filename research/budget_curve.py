@@ -4,11 +4,13 @@ Each point is a full ``copilot-bench run`` under ``protocol=cpu`` with ``max_epo
 (1x = the protocol's own ``max_epochs``, read from its config), in its own runs root named by its
 epochs (``--runs/<n>ep``) so the committed protocol's runs are untouched and a point keeps its
 folder when the protocol's budget changes; finished points are reused, so an interrupted campaign
-continues. The 1x point can be the leaderboard's own run (``--base-runs``).
-Selection stays on val (the protocol's monitor); the test numbers are only reported.
+continues. The 1x point can be the leaderboard's own run (``--base-runs``) or its published result
+(``--base-results leaderboards/<tier>/cpu/results``). Selection stays on val (the protocol's monitor);
+the test numbers are only reported.
 
-    .venv/bin/python scripts/budget_curve.py --model copilot_4d_stv_full --factors 1 2 4
-    .venv/bin/python scripts/budget_curve.py --plot      # draw every point found
+    .venv/bin/python research/budget_curve.py --data synth_scenes --model copilot_4d_stv_full --factors 2
+    .venv/bin/python research/budget_curve.py --data synth_scenes --plot \
+        --base-results leaderboards/synth_scenes/cpu/results      # draw every point found
 """
 from __future__ import annotations
 
@@ -23,33 +25,46 @@ LABELS = {"copilot_4d_stv_full": "COPILOT 4D STV full (all views)", "time2col": 
 VIEWS = {"copilot_4d_stv_full": "all", "time2col": "root"}
 
 
-def run_point(model: str, factor: float, *, runs: Path, base_runs: Path | None, epochs: int) -> None:
+def run_point(model: str, factor: float, *, runs: Path, base_runs: Path | None, epochs: int, data: str) -> None:
     """One point; 1x with ``base_runs`` is the committed protocol's own run there (reused when finished)."""
     base = factor == 1 and base_runs is not None
     n = round(epochs * factor)
     budget = [] if base else [f"protocol.max_epochs={n}"]
-    cli(["run", f"model={model}", f"model.views={VIEWS[model]}", f"split={SPLIT}", "protocol=cpu", *budget,
-         f"paths.runs={base_runs if base else runs / f'{n}ep'}"])
+    cli(["run", f"model={model}", f"model.views={VIEWS[model]}", f"split={SPLIT}", f"data={data}", "protocol=cpu",
+         *budget, f"paths.runs={base_runs if base else runs / f'{n}ep'}"])
 
 
-def points(runs: Path, base_runs: list[Path]) -> list[dict]:
+def result_files(runs: Path, base_runs: list[Path], base_results: list[Path]) -> list[Path]:
+    """Every unseen-scenes result: the budget roots' runs first, then the 1x runs and published results."""
+    roots = [*(sorted(runs.glob("*ep")) if runs.exists() else []), *base_runs]
+    return [*(f for root in roots for f in sorted(root.rglob(f"{SPLIT}/result.json"))),
+            *(f for folder in base_results for f in sorted(folder.glob(f"*__{SPLIT}.json")))]
+
+
+def protocol_of(record: dict, result: Path) -> dict:
+    """The training's resolved protocol: the result's own settings, or (older result files, which carry
+    neither loss weights nor batches) the run's config.yaml."""
     import yaml
 
+    if "settings" in record:
+        return record["settings"]["protocol"]
+    return yaml.safe_load((result.parents[1] / "config.yaml").read_text())["protocol"]
+
+
+def points(data: str, runs: Path, base_runs: list[Path], base_results: list[Path] = ()) -> list[dict]:
     found = []
-    roots = [*(sorted(runs.glob("*ep")) if runs.exists() else []), *base_runs]
-    for root in roots:
-        for result in sorted(root.rglob(f"{SPLIT}/result.json")):
-            r = json.loads(result.read_text())
-            if r["model"]["name"] not in LABELS or r["model"]["views"] != VIEWS[r["model"]["name"]] or not r["model"]["map"] \
-                    or r["model"]["modality"] != "rgb":
-                continue
-            m = r["metrics"]
-            # The training's resolved config: older result files carry neither loss weights nor batches.
-            protocol = yaml.safe_load((result.parents[1] / "config.yaml").read_text())["protocol"]
-            found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * windows_per_epoch(protocol),
-                          "start": start_of(r["training"].get("init")),
-                          "recipe": recipe_of(protocol, pretrained=bool(r["training"].get("init"))),
-                          "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
+    for result in result_files(runs, base_runs, list(base_results)):
+        r = json.loads(result.read_text())
+        if r["data"]["name"] != data or r["model"]["name"] not in LABELS \
+                or r["model"]["views"] != VIEWS[r["model"]["name"]] or not r["model"]["map"] \
+                or r["model"]["modality"] != "rgb":
+            continue
+        m = r["metrics"]
+        protocol = protocol_of(r, result)
+        found.append({"model": r["model"]["name"], "windows": r["training"]["epochs"] * windows_per_epoch(protocol),
+                      "start": start_of(r["training"].get("init")),
+                      "recipe": recipe_of(protocol, pretrained=bool(r["training"].get("init"))),
+                      "col": m["col_acc"], "auroc": m["col_auroc"], "train_s": r["timing"]["train_wall_s"]})
     unique = {(p["model"], p["start"], p["recipe"], p["windows"]): p for p in reversed(found)}   # the first root wins
     return sorted(unique.values(), key=lambda p: (p["model"], p["start"], p["recipe"], p["windows"]))
 
@@ -139,6 +154,7 @@ def table(found: list[dict]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default="synth_small", help="the tier the points train and test on")
     parser.add_argument("--model", choices=sorted(LABELS))
     parser.add_argument("--factors", type=float, nargs="*", default=[])
     parser.add_argument("--epochs", type=int, default=protocol_epochs(),
@@ -146,16 +162,19 @@ def main() -> None:
     parser.add_argument("--runs", type=Path, default=Path("runs-budget"))
     parser.add_argument("--base-runs", type=Path, nargs="+", default=[Path("runs")],
                         help="runs roots of 1x points (the first is where a new 1x point trains)")
+    parser.add_argument("--base-results", type=Path, nargs="*", default=[],
+                        help="published results folders whose rows are points too (leaderboards/<tier>/cpu/results)")
     parser.add_argument("--plot", action="store_true")
-    parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu"))
+    parser.add_argument("--out", type=Path, help="default: leaderboards/<data>/cpu")
     args = parser.parse_args()
     for factor in args.factors:
-        run_point(args.model, factor, runs=args.runs, base_runs=args.base_runs[0], epochs=args.epochs)
+        run_point(args.model, factor, runs=args.runs, base_runs=args.base_runs[0], epochs=args.epochs, data=args.data)
     if args.plot:
-        found = points(args.runs, args.base_runs)
-        plot(found, args.out / "budget_curve.png")
-        (args.out / "budget_curve.md").write_text("# Budget curve (synth_small, protocol cpu, unseen scenes)\n\n"
-                                                   "Made by `scripts/budget_curve.py`.\n\n" + table(found) + "\n")
+        out = args.out or Path("leaderboards") / args.data / "cpu"
+        found = points(args.data, args.runs, args.base_runs, args.base_results)
+        plot(found, out / "budget_curve.png")
+        (out / "budget_curve.md").write_text(f"# Budget curve ({args.data}, protocol cpu, unseen scenes)\n\n"
+                                             "Made by `research/budget_curve.py`.\n\n" + table(found) + "\n")
         print(table(found))
 
 
