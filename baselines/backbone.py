@@ -6,7 +6,8 @@ colours of their patches (docs/protocol.md, "Why a pretrained backbone"). This m
 the same kind of network — divided space-time attention (across time, then within the frame,
 TimeSformer's ``divST``) at ``size=cpu`` — on single-view clips of the *training* subset, to
 regress the depth of every patch from RGB through a linear read-out that is dropped afterwards
-(``scripts/pretrain_backbone.py`` runs it; this module holds the network and the file layout).
+(``copilot-bench pretrain`` runs it, through :class:`DepthPretext`; this module holds the network, the
+targets and the file layout).
 It is saved in TimeSformer's own file layout, so the loader that maps the Kinetics weights onto
 every adapter (``baselines.pretrained.map_timesformer``) maps this file the same way: spatial
 attention into the joint and within-frame stages, temporal attention into across-time, a new
@@ -22,6 +23,7 @@ of Table 2 compare inputs, not what pretraining knew). No val or test window is 
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -65,7 +67,7 @@ class JointST(PretextNetwork):
     FILE_STAGES = (("norm1", "attn"),)
 
 
-#: ``--attention`` of scripts/pretrain_backbone.py -> its network (the shipped file each makes:
+#: The pretext's attention (the recipe's ``attention``) -> its network (the shipped file each makes:
 #: ``baselines.common.SHIPPED_FILES``, with a JSON record and a PNG beside it).
 BACKBONES: dict[str, type[PretextNetwork]] = {"divided": DividedST, "joint": JointST}
 
@@ -101,7 +103,8 @@ def timesformer_state(model: PretextNetwork) -> dict[str, Tensor]:
     }
     pairs = [("norm2", "mlp_norm"), ("mlp.fc1", "mlp.0"), ("mlp.fc2", "mlp.2")]
     for stage, (norm, attn) in enumerate(model.FILE_STAGES):
-        pairs += [(norm, f"norms.{stage}"), (f"{attn}.qkv", f"attns.{stage}.qkv"), (f"{attn}.proj", f"attns.{stage}.proj")]
+        pairs += [(norm, f"norms.{stage}"), (f"{attn}.qkv", f"attns.{stage}.qkv"),
+                  (f"{attn}.proj", f"attns.{stage}.proj")]
     for i in range(model.cfg.depth):
         blk = f"blocks.{i}"
         for theirs, mine in pairs:
@@ -111,3 +114,23 @@ def timesformer_state(model: PretextNetwork) -> dict[str, Tensor]:
             state[f"{blk}.temporal_fc.weight"] = torch.eye(dim)
             state[f"{blk}.temporal_fc.bias"] = torch.zeros(dim)
     return state
+
+
+@dataclass(frozen=True)
+class DepthPretext:
+    """What ``copilot-bench pretrain`` asks of a shipped transformer (``TransformerAdapter.pretext()``):
+    the network of its attention, per-patch depth targets, and TimeSformer's file layout
+    (``benchmark.train.pretext.Pretext``)."""
+
+    attention: str
+    format: str = FORMAT
+    description: str = "per-patch mean standardised depth from RGB, MSE, linear read-out dropped"
+
+    def network(self, *, image_size: int, size: str) -> PretextNetwork:
+        return BACKBONES[self.attention](image_size=image_size, size=size)
+
+    def targets(self, depth: Tensor, patch: int) -> Tensor:
+        return depth_targets(depth, patch)
+
+    def state(self, network: PretextNetwork) -> dict[str, Tensor]:
+        return timesformer_state(network)

@@ -111,7 +111,8 @@ def check_frames(frames: Tensor, *, adapter: str, views: int, channels: int, ima
     expected = (views, NUM_FRAMES, channels, image_size, image_size)
     if frames.dim() != 6 or tuple(frames.shape[1:]) != expected:
         raise BenchmarkError(
-            f"adapter {adapter!r}: frames have shape {list(frames.shape)}, expected [B, {', '.join(map(str, expected))}]"
+            f"adapter {adapter!r}: frames have shape {list(frames.shape)}, "
+            f"expected [B, {', '.join(map(str, expected))}]"
         )
 
 
@@ -255,8 +256,8 @@ def prediction_head(in_dim: int, hidden: int) -> nn.Sequential:
 
 
 #: The simulator-pretrained backbones this package ships, by the attention they were pretrained with
-#: (``scripts/pretrain_backbone.py --attention``): divided space-time fills the 4D divided adapter's
-#: across-time and within-frame stages; joint space-time fills the one joint attention of 3D ST and
+#: (``copilot-bench pretrain model=<adapter>``, the attention its own): divided space-time fills the
+#: 4D divided adapter's across-time and within-frame stages; joint space-time fills the one joint attention of 3D ST and
 #: 4D full, which from the divided file would take its within-frame attention alone (docs/protocol.md,
 #: "A backbone with joint attention").
 SHIPPED_FILES: dict[str, Path] = {
@@ -278,9 +279,16 @@ class TransformerAdapter(nn.Module):
         what="TimeSformer trained on Kinetics-600, from the model zoo of github.com/facebookresearch/TimeSformer",
     )
     #: Where ``protocol=cpu`` (``pretrained: shipped``) starts: a size=cpu TimeSformer pretrained in the
-    #: simulator to see depth in RGB (baselines/backbone.py, made by scripts/pretrain_backbone.py), with
+    #: simulator to see depth in RGB (baselines/backbone.py, made by ``copilot-bench pretrain``), with
     #: the attention the adapter's own stages are filled from (``SHIPPED_FILES``).
     SHIPPED_INIT: ClassVar[Path] = SHIPPED_FILES["divided"]
+
+    @classmethod
+    def pretext(cls) -> Any:
+        """How ``copilot-bench pretrain`` makes ``SHIPPED_INIT`` (``baselines.backbone.DepthPretext``)."""
+        from baselines.backbone import DepthPretext
+
+        return DepthPretext(next(a for a, path in SHIPPED_FILES.items() if path == cls.SHIPPED_INIT))
 
     def __init__(
         self, *, views: tuple[str, ...], modality: str, map: bool, image_size: int, size: str, **options: Any

@@ -279,6 +279,8 @@ SETTINGS: dict[str, Check] = {
     "bootstrap.replicates": integer(0), "bootstrap.seed": integer(0, MAX_SEED),
     "bootstrap.unit": choice(("auto", "sequence", "scene")),
     "joint_decision": choice(("val", "fixed")),
+    "pretrain.steps": integer(1), "pretrain.batch": integer(1), "pretrain.lr": number(0.0, above=True),
+    "pretrain.seed": integer(0, MAX_SEED), "pretrain.shuffle": fraction, "pretrain.corpus": nullable(folder_name),
     "profile.batch_size": integer(1), "profile.steps": integer(1), "profile.device": choice(("auto", "cpu", "cuda")),
     "size": lambda v: choice(_sizes(), none=True)(v),
     "model.views": views, "model.modality": choice(("rgb", "depth")), "model.map": boolean,

@@ -34,12 +34,13 @@ BACKBONE_JOINT_3K_SHUFFLE = "6f611d0b"
 BACKBONE_JOINT_3K_CORPUS = "ef8de67c"
 #: A backbone that is not the adapter's shipped file starts a training through ``model.init`` (the
 #: ``init`` lever), with its sha256 prefix as ``backbone``; each such file -> the
-#: ``scripts/pretrain_backbone.py`` arguments that make it (with ``--out`` the file).
+#: ``copilot-bench pretrain`` settings that make it (with ``out=`` the file).
 JOINT_3K = "baselines/weights/timesformer_jointst_simdepth_cpu.pyth"
 JOINT_3K_SHUFFLE = "baselines/weights/timesformer_jointst_simdepth_shuffle0.5_cpu.pyth"
 JOINT_3K_CORPUS = "baselines/weights/timesformer_jointst_simdepth_corpus_cpu.pyth"
-INIT_FILES = {JOINT_3K: "--steps 3000 --attention joint", JOINT_3K_SHUFFLE: "--steps 3000 --attention joint --shuffle 0.5",
-              JOINT_3K_CORPUS: "--steps 3000 --attention joint --corpus data/synth_pretrain"}
+_JOINT = "model=copilot_4d_stv_full data=synth_small pretrain.steps=3000"
+INIT_FILES = {JOINT_3K: _JOINT, JOINT_3K_SHUFFLE: f"{_JOINT} pretrain.shuffle=0.5",
+              JOINT_3K_CORPUS: f"{_JOINT} pretrain.corpus=synth_pretrain"}
 #: The backbones this checkout still holds, by sha256 prefix: a variant measured when its adapter
 #: shipped one of them starts from it through ``model.init`` once the adapter ships another (3D ST
 #: and 4D full shipped the divided file until the joint one replaced it), so it re-makes the same training.
@@ -87,8 +88,10 @@ VARIANTS.update({
     "shipped_jointpos2": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 2.0},
     "shipped_jointpos3": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 3.0},
     # ... with the joint term halved, so its share of the backbone's gradient stays about as before.
-    "shipped_jointpos2_joint0.5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 2.0, "joint": 0.5},
-    "shipped_jointpos3_joint0.5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 3.0, "joint": 0.5},
+    "shipped_jointpos2_joint0.5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 2.0,
+                                   "joint": 0.5},
+    "shipped_jointpos3_joint0.5": {**_F, "pretrained": "shipped", "backbone": BACKBONE_3K, "joint_pos": 3.0,
+                                   "joint": 0.5},
     # The 4x longer pretraining (12,000 steps, measured as the shipped file; not shipped: docs/protocol.md)
     # and the joint term's weight on top of it.
     "shipped12k": {**_F, "pretrained": "shipped", "backbone": BACKBONE_12K},
@@ -120,10 +123,10 @@ VARIANTS.update({
     # the channels permuted in half of the clips.
     "cpu12_lrs0.3_joint3k_color0.4": {**_J, "color": 0.4},
     "cpu12_lrs0.3_joint3k_shuffle0.5": {**_J, "shuffle": 0.5},
-    # ... and in the backbone's pretraining instead (scripts/pretrain_backbone.py --shuffle 0.5).
+    # ... and in the backbone's pretraining instead (copilot-bench pretrain pretrain.shuffle=0.5).
     "cpu12_lrs0.3_joint3kshuffle": {**_J, "init": JOINT_3K_SHUFFLE, "backbone": BACKBONE_JOINT_3K_SHUFFLE},
     # ... and pretrained on 151 scenes instead of 31: the training subset plus the pretraining corpus
-    # synth_pretrain (scripts/pretrain_backbone.py --corpus), whose scenes are none of the benchmark's.
+    # synth_pretrain (copilot-bench pretrain pretrain.corpus=synth_pretrain), whose scenes are none of the benchmark's.
     "cpu12_lrs0.3_joint3kcorpus": {**_J, "init": JOINT_3K_CORPUS, "backbone": BACKBONE_JOINT_3K_CORPUS},
 })
 
@@ -180,7 +183,7 @@ def check_backbone(variant: str, shipped: Path | None) -> None:
     have = _sha8(shipped)
     if have == want:
         return
-    what, fix = (("backbone", f"make it with scripts/pretrain_backbone.py {INIT_FILES[init]} --out {shipped}")
+    what, fix = (("backbone", f"make it with copilot-bench pretrain {INIT_FILES[init]} out={shipped}")
                  if init in INIT_FILES else
                  ("shipped backbone", f"check out a revision that ships {want} to re-make it "
                                       f"(backbones: 3k {BACKBONE_3K}, 12k {BACKBONE_12K})"))
@@ -208,12 +211,14 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     check_backbone(variant, getattr(get_adapter_factory(model), "SHIPPED_INIT", None))
     tag = "-".join([model, views or "default", *(k.replace("=", "_") for k in model_keys)]) + f"__{variant}"
     with initialize_config_module("benchmark.conf", version_base="1.3"):
-        cfg = compose("config", overrides=[*overrides_for(variant, model, views, model_keys), f"paths.runs={runs / tag}"])
+        cfg = compose("config",
+                      overrides=[*overrides_for(variant, model, views, model_keys), f"paths.runs={runs / tag}"])
     spec = resolve_run(cfg)
     context = prepare_data(spec.data)
     started = time.perf_counter()
     _, record = train_or_reuse(spec, context)
-    summary = {"variant": variant, "model": model, "views": views, **({"model_keys": list(model_keys)} if model_keys else {}),
+    summary = {"variant": variant, "model": model, "views": views,
+               **({"model_keys": list(model_keys)} if model_keys else {}),
                "levers": {**OLD, **VARIANTS[variant]},
                "train_wall_s": record.get("train_wall_s"), "wall_s_this_call": round(time.perf_counter() - started, 1),
                "convergence": record.get("convergence"), "best_epoch": record.get("best_epoch")}
@@ -256,7 +261,8 @@ def table(out: Path) -> str:
             continue
         s = json.loads(f.read_text())
         c = s.get("convergence") or {}
-        rows.append(f"| {s['model']} | {' '.join([s['views'] or 'default', *s.get('model_keys', [])])} | {s['variant']} | {c.get('best_epoch')} | "
+        shown = " ".join([s["views"] or "default", *s.get("model_keys", [])])
+        rows.append(f"| {s['model']} | {shown} | {s['variant']} | {c.get('best_epoch')} | "
                     f"{_cell(c, 'best_col_auroc', '.3f')} | {_cell(c, 'best_col_acc', '.1f', 100)} | "
                     f"{_cell(c, 'best_f1@4', '.1f', 100)} | "
                     f"{c.get('still_improving')} | {s['train_wall_s']} |")

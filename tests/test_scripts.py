@@ -21,84 +21,6 @@ def _refused(script: str, *args: str) -> str:
     return out.stderr
 
 
-def test_pretrain_backbone_refuses_bad_arguments_and_an_existing_file(tmp_path):
-    assert "--steps must be at least 1, got 0" in _refused("pretrain_backbone.py", "--steps", "0")
-    assert "--lr must be > 0, got -1.0" in _refused("pretrain_backbone.py", "--lr", "-1")
-    assert "--shuffle must lie in [0, 1], got 1.5" in _refused("pretrain_backbone.py", "--shuffle", "1.5")
-    existing = tmp_path / "backbone.pyth"
-    existing.write_bytes(b"finished")
-    assert f"refusing to overwrite finished file {existing}; pass --out elsewhere" in _refused("pretrain_backbone.py", "--out", str(existing))
-    assert existing.read_bytes() == b"finished"
-
-
-def test_pretrain_backbone_stops_on_an_empty_subset_and_on_a_diverging_loss(tiny_data_root, tmp_path):
-    import dataclasses
-
-    import pytest
-    import torch
-
-    from benchmark.data.format import open_dataset
-    from benchmark.data.splits import read_split, write_split
-    from benchmark.errors import BenchmarkError
-
-    script = _script("pretrain_backbone")
-    dataset = open_dataset(tiny_data_root / "synth_tiny")
-    split = read_split(write_split(dataset, folder=tmp_path))
-    moved = {**split.subsets, "train": [], "val": [*split.subsets["val"], *split.subsets["train"]]}
-    empty = dataclasses.replace(split, subsets=moved)      # still a partition, with no training sequence
-    with pytest.raises(BenchmarkError, match=r"subset 'train' of .*synth_tiny has no windows to pretrain on"):
-        script.ClipSampler([(dataset, empty, "train")], seed=0)
-
-    class NaNClips:
-        def batch(self, size):
-            return torch.full((size, 1, 5, 3, 64, 64), float("nan")), torch.zeros(size, 1, 5, 1, 64, 64)
-
-    with pytest.raises(BenchmarkError, match=r"pretraining diverged at step 0: loss nan; try a lower --lr than 0.001"):
-        script.pretrain(NaNClips(), script.PretextConfig(steps=2, batch=2), progress=False)
-
-
-def test_pretrain_backbone_pools_a_corpus_and_refuses_one_that_repeats_the_benchmarks_scenes(tiny_data_root, tmp_path):
-    import dataclasses
-
-    import pytest
-    import torch
-
-    from benchmark.constants import VIEWS
-    from benchmark.data.format import open_dataset
-    from benchmark.data.loader import WindowDataset
-    from benchmark.data.splits import read_split, whole_dataset_split, write_split
-    from benchmark.errors import BenchmarkError
-
-    script = _script("pretrain_backbone")
-    dataset = open_dataset(tiny_data_root / "synth_tiny")
-    split = read_split(write_split(dataset, folder=tmp_path))
-    whole = whole_dataset_split(dataset)
-    assert whole.subsets == {"all": sorted(dataset.sequences["sequence_id"])}
-    train = len(WindowDataset(dataset, split, "train"))
-    sampler = script.ClipSampler([(dataset, split, "train"), (dataset, whole, "all")], seed=0)
-    assert sampler.sizes == [train, len(dataset.windows)] and len(sampler) == train + len(dataset.windows)
-    for pooled, item in ((train - 1, None), (train, 0), (len(sampler) - 1, len(dataset.windows) - 1)):
-        rgb, depth = sampler.clip(pooled, 2)
-        source = WindowDataset(dataset, split, "train", views=[VIEWS[2]]) if item is None else \
-            WindowDataset(dataset, whole, "all", views=[VIEWS[2]])
-        assert torch.equal(rgb, source.frames(train - 1 if item is None else item))
-        assert depth.shape[-3] == 1
-    rgb, depth = sampler.batch(3)
-    assert rgb.shape[:3] == (3, 1, 5) and depth.shape[2:4] == (5, 1)
-
-    with pytest.raises(BenchmarkError, match=r"--corpus .*synth_tiny \('synth_tiny', generator seed 7\) would repeat "
-                                             r"the scenes of --data 'synth_tiny', its held-out ones included"):
-        script.check_corpus(dataset, dataset)
-    renamed = dataclasses.replace(dataset, meta={**dataset.meta, "name": "corpus"})
-    with pytest.raises(BenchmarkError, match=r"\('corpus', generator seed 7\) would repeat"):
-        script.check_corpus(renamed, dataset)      # another name, the same scenes
-    other = dataclasses.replace(dataset, meta={**renamed.meta, "generator": {**dataset.meta["generator"], "seed": 8}})
-    script.check_corpus(other, dataset)
-    imported = {k: v for k, v in dataset.meta.items() if k != "generator"}
-    script.check_corpus(dataclasses.replace(dataset, meta={**imported, "name": "corpus"}),
-                        dataclasses.replace(dataset, meta=imported))   # no seeds: different names suffice
-
-
 def _script(name: str):
     return load_script(ROOT / "scripts" / f"{name}.py")
 
@@ -162,7 +84,8 @@ def test_joint_reference_writes_its_record_and_needs_positive_training_windows(t
     import pytest
 
     out = tmp_path / "ref.json"
-    monkeypatch.setattr(sys, "argv", ["joint_reference", "--data", str(tiny_data_root / "synth_tiny"), "--out", str(out)])
+    monkeypatch.setattr(sys, "argv", ["joint_reference", "--data", str(tiny_data_root / "synth_tiny"),
+                                      "--out", str(out)])
     _script("joint_reference").main()
     record = json.loads(out.read_text())
     assert record["chosen_on"] == "train" and set(record["reference"]) == {"f1@4", "f1@6", "f1@10"}
@@ -220,15 +143,18 @@ def test_avoid_side_counts_the_turns_a_map_would_choose_against_the_targets(tiny
     free = set(w["sequence_id"]) - set(w.loc[w["col"] > 0, "sequence_id"])
     seen = [s for name in ("train", "val", "test_unseen_motions") for s in split.subsets[name]]
     negatives = dataclasses.replace(split, subsets={**split.subsets, "val": [s for s in seen if s in free],
-                                                    "test_unseen_motions": [], "train": [s for s in seen if s not in free]})
+                                                    "test_unseen_motions": [],
+                                                    "train": [s for s in seen if s not in free]})
     assert negatives.subsets["val"]
     with pytest.raises(BenchmarkError, match="subset 'val' has no positive window with a target in the root view's"):
-        side.side_agreement(OneSide(True, 3.0), WindowDataset(dataset, negatives, "val", views=["pelvis"]), progress=False)
+        side.side_agreement(OneSide(True, 3.0), WindowDataset(dataset, negatives, "val", views=["pelvis"]),
+                            progress=False)
 
 
 def test_avoid_side_refuses_bad_arguments(tmp_path):
     assert "unknown subset 'vall'; valid: train, val, test_unseen_motions" in _refused(
         "avoid_side.py", "--checkpoint", "x", "--subset", "vall")
-    assert "--threshold must be in (0, 1], got 0.0" in _refused("avoid_side.py", "--checkpoint", "x", "--threshold", "0")
+    assert "--threshold must be in (0, 1], got 0.0" in _refused(
+        "avoid_side.py", "--checkpoint", "x", "--threshold", "0")
     assert f"error: no checkpoint at {tmp_path}: expected a run folder containing model.pt" in _refused(
         "avoid_side.py", "--checkpoint", str(tmp_path))

@@ -14,6 +14,7 @@ COMMANDS: dict[str, str] = {
     'generate': 'generate',
     'verify': 'verify',
     'make-split': 'make_split',
+    'pretrain': 'pretrain',
     'show': 'show',
     'export-official': 'export_official',
     'import-official': 'import_official',

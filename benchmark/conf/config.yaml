@@ -21,7 +21,7 @@ shard: null          # "k/n": build only scenes with index % n == k (merge with 
 merge: false
 # Command arguments (used by the command that needs them; null elsewhere).
 sample: null         # show: sample id
-out: null            # export-official / show / figures / predict: output folder; tables: the board folder (null: paths.leaderboards)
+out: null            # export-official / show / figures / predict: output folder; tables: the board folder (null: paths.leaderboards); pretrain: the .pyth to write
 source: null         # import-official: folder in the authors' layout
 name: null           # import-official: dataset name to create
 predictions: null    # score / validate / compare: a predictions file (a run folder: its predictions.parquet)
@@ -44,6 +44,9 @@ bootstrap: {replicates: 1000, seed: 0, unit: auto}
 # decision"): `val` fits one threshold per joint on the val subset once per training
 # (decision.json beside model.pt) and applies it to every evaluation; `fixed` keeps 0.5.
 joint_decision: val
+# pretrain: the recipe of the backbone `model=` starts from, pretrained on `data=`'s train subset
+# (`corpus`: a dataset generated with another seed whose every window joins the pool; docs/protocol.md)
+pretrain: {steps: 2400, batch: 16, lr: 1.0e-3, seed: 0, shuffle: 0.0, corpus: null}
 size: null           # profile: adapter size (cpu | paper | tiny); null uses the model config's
 profile: {batch_size: 8, steps: 5, device: auto}
 

@@ -38,17 +38,19 @@ class InitFile:
         return f"init{self.sha256[:8]}"
 
 
+def tier_file(shipped: Path, tier: str) -> Path:
+    """Where a tier's own backbone lives: the shipped file's name with ``_<tier>`` before its size suffix
+    (``timesformer_jointst_simdepth_synth_scenes_cpu.pyth`` beside ``timesformer_jointst_simdepth_cpu.pyth``,
+    which synth_small's training subset made); ``copilot-bench pretrain`` writes it there by default."""
+    stem, sep, size = shipped.stem.rpartition("_")
+    return shipped.with_name(f"{stem}_{tier}{sep}{size}{shipped.suffix}")
+
+
 def tier_variant(shipped: Path, tier: str | None) -> Path:
-    """The backbone a tier ships for itself, pretrained on that tier's ``train`` subset only: the shipped
-    file's name with ``_<tier>`` before its size suffix (``timesformer_jointst_simdepth_synth_scenes_cpu.pyth``
-    beside ``timesformer_jointst_simdepth_cpu.pyth``, which synth_small's training subset made and every
-    other tier uses)."""
-    if tier:
-        stem, sep, size = shipped.stem.rpartition("_")
-        own = shipped.with_name(f"{stem}_{tier}{sep}{size}{shipped.suffix}")
-        if own.is_file():
-            return own
-    return shipped
+    """The backbone a tier ships for itself, pretrained on that tier's ``train`` subset only
+    (:func:`tier_file`), where it exists; else the shipped file, which every other tier uses."""
+    own = tier_file(shipped, tier) if tier else None
+    return own if own is not None and own.is_file() else shipped
 
 
 def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_dir: str | Path,
@@ -82,7 +84,7 @@ def resolve_init(model: Mapping[str, Any], protocol: DictConfig, *, pretrained_d
         if not path.is_file():
             raise BenchmarkError(
                 f"protocol {protocol.name!r} starts {label} from the weights it ships, {path}, which is missing "
-                "(scripts/pretrain_backbone.py makes it); protocol.pretrained=false trains from random weights")
+                "(`copilot-bench pretrain` makes it); protocol.pretrained=false trains from random weights")
         return InitFile(path=path.absolute(), sha256=sha256_file(path), shipped=True)
     elif mode is True and trainable:
         standard = getattr(factory, "INIT_FILE", None)
@@ -116,7 +118,8 @@ def load_init(adapter: Any, init: InitFile, *, verbose: bool) -> tuple[dict[str,
         if not init.shipped:
             raise
         raise BenchmarkError(f"{exc} (the protocol's pretrained=shipped starts from this file, made for the "
-                             "shipped size and options; protocol.pretrained=false trains from random weights)") from None
+                             "shipped size and options; "
+                             "protocol.pretrained=false trains from random weights)") from None
     if verbose:
         print(report.summary(), flush=True)
     return {"path": str(init.path), "sha256": init.sha256, **report.to_record()}, frozenset(report.loaded)

@@ -93,7 +93,8 @@ def test_protocol_cpu_starts_every_transformer_from_the_backbone_of_its_attentio
     assert init == InitFile(path=path.absolute(), sha256=sha256_file(path), shipped=True)
     adapter = build_adapter(name, views="all", modality=modality, map=True, image_size=64, size="cpu")
     record, loaded = load_init(adapter, init, verbose=False)
-    assert record["loaded"] == len(loaded) >= 30 and all(n.startswith(("pos_view", "head.", "map_head.")) for n in record["new"])
+    assert record["loaded"] == len(loaded) >= 30 and all(n.startswith(("pos_view", "head.", "map_head."))
+                                                         for n in record["new"])
     assert loaded.isdisjoint(record["new"]) and loaded <= set(adapter.state_dict())
     assert record["unused"] == []
 
@@ -116,7 +117,7 @@ def test_a_bad_pretrained_mode_names_the_valid_ones():
 def test_a_missing_shipped_file_says_what_makes_it(monkeypatch, tmp_path):
     monkeypatch.setattr(get_adapter_factory("copilot_3d_st"), "SHIPPED_INIT", tmp_path / "gone.pyth")
     with pytest.raises(BenchmarkError, match=r"starts copilot_3d_st from the weights it ships, .*gone.pyth, which is "
-                                             r"missing \(scripts/pretrain_backbone.py makes it\); "
+                                             r"missing \(`copilot-bench pretrain` makes it\); "
                                              r"protocol.pretrained=false"):
         resolve_init(model_cfg("copilot_3d_st"), SHIPPED, pretrained_dir="nowhere")
 

@@ -90,7 +90,8 @@ def test_budget_curve_names_the_file_a_line_started_from():
     """The divided and the joint backbone share a recipe; their lines must not share a legend entry."""
     script = _script("budget_curve")
     assert script.line_label("4D full", "a.pyth (0123abcd)", None) == "4D full, from a.pyth (0123abcd)"
-    assert script.line_label("4D full", "a.pyth (0123abcd)", None) != script.line_label("4D full", "b.pyth (4567ef01)", None)
+    assert (script.line_label("4D full", "a.pyth (0123abcd)", None)
+            != script.line_label("4D full", "b.pyth (4567ef01)", None))
     assert script.line_label("Time2Col", "random weights", "col 5") == "Time2Col (col 5)"
 
 
@@ -106,8 +107,10 @@ def test_budget_curve_names_a_fine_tunes_lr_scale_so_its_points_are_another_line
 def test_budget_curve_names_a_recolouring_so_its_points_are_another_line():
     script = _script("budget_curve")
     protocol = {"loss_weights": {"col": 5.0}, "optimizer": {"lr": 1e-3}}
-    assert script.recipe_of({**protocol, "augment": {"shuffle": 0.5, "color": 0.0}}, pretrained=False) == "col 5; augment shuffle 0.5"
-    assert script.recipe_of({**protocol, "augment": {"color": 0.0}}, pretrained=False) == "col 5"   # off is no recolouring
+    assert script.recipe_of({**protocol, "augment": {"shuffle": 0.5, "color": 0.0}},
+                            pretrained=False) == "col 5; augment shuffle 0.5"
+    # off is no recolouring
+    assert script.recipe_of({**protocol, "augment": {"color": 0.0}}, pretrained=False) == "col 5"
 
 
 def test_recipe_refuses_a_variant_measured_with_another_shipped_backbone(tmp_path):
@@ -147,7 +150,8 @@ def test_a_recipe_variant_keeps_its_backbone_after_its_adapter_ships_another():
     assert recipe.init_file("cpu12_lrs0.3_joint3k", divided) == recipe.JOINT_3K
     assert f"model.init={recipe.BACKBONE_FILES[recipe.BACKBONE_3K]}" in recipe.overrides_for(
         "cpu12_lrs0.3", "copilot_4d_stv_full", None)
-    assert not any(o.startswith("model.init=") for o in recipe.overrides_for("cpu12_lrs0.3", "copilot_4d_stv_div", None))
+    assert not any(o.startswith("model.init=")
+                   for o in recipe.overrides_for("cpu12_lrs0.3", "copilot_4d_stv_div", None))
     recipe.check_backbone("cpu12_lrs0.3", joint)
     with pytest.raises(SystemExit, match=rf"variant 'shipped12k' was measured with the shipped backbone "
                                          rf"{recipe.BACKBONE_12K}, but {joint} is {recipe.BACKBONE_JOINT_3K}"):
@@ -163,11 +167,11 @@ def test_recipe_checks_a_variants_own_init_file_and_says_how_to_make_it(tmp_path
 
     recipe = _script("recipe")
     init = tmp_path / "joint.pyth"
-    monkeypatch.setitem(recipe.INIT_FILES, str(init), "--steps 30 --attention joint")
+    monkeypatch.setitem(recipe.INIT_FILES, str(init), "model=copilot_3d_st pretrain.steps=30")
     monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": "0123abcd"})
     with pytest.raises(SystemExit, match=rf"variant 'joint_probe' was measured with the backbone 0123abcd, but "
-                                         rf"{init} is missing; make it with scripts/pretrain_backbone.py "
-                                         rf"--steps 30 --attention joint --out {init}"):
+                                         rf"{init} is missing; make it with copilot-bench pretrain "
+                                         rf"model=copilot_3d_st pretrain.steps=30 out={init}"):
         recipe.check_backbone("joint_probe", TransformerAdapter.SHIPPED_INIT)
     init.write_bytes(b"weights")
     monkeypatch.setitem(recipe.VARIANTS, "joint_probe", {"init": str(init), "backbone": sha256_file(init)[:8]})
@@ -196,8 +200,10 @@ def test_recipe_variants_spell_out_every_lever_the_protocol_sets():
     # Augmentation is absent unless a variant sets it, so earlier variants resolve as they did.
     assert "augment" not in scaled.protocol and "augment" not in final.protocol
     with initialize_config_module("benchmark.conf", version_base="1.3"):
-        color = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_color0.4", "copilot_3d_st", "root"))
-        shuffle = compose("config", overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_shuffle0.5", "time2col", "root"))
+        color = compose("config",
+                        overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_color0.4", "copilot_3d_st", "root"))
+        shuffle = compose("config",
+                          overrides=recipe.overrides_for("cpu12_lrs0.3_joint3k_shuffle0.5", "time2col", "root"))
     assert dict(color.protocol.augment) == {"color": 0.4} and dict(shuffle.protocol.augment) == {"shuffle": 0.5}
 
 

@@ -1,6 +1,6 @@
 # copilot-synth pretraining corpus (docs/simulator.md, docs/protocol.md "The backbone"): the shared
 # settings of data/base/synth.yaml with its own seed, so its 120 scenes are none of the benchmark tiers'
-# (each scene is fixed by (seed, index)). Only scripts/pretrain_backbone.py --corpus reads it, for the
+# (each scene is fixed by (seed, index)). Only `copilot-bench pretrain pretrain.corpus=synth_pretrain` reads it, for the
 # self-supervised depth pretext; it has no split file and is never trained or evaluated on.
 defaults:
   - base/synth@_here_
