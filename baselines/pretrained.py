@@ -201,7 +201,8 @@ def _first_layer(plan: _Plan, key: str, target: str, *, modality: str, input_nor
     patch embedding); a padded conv differs on its one-pixel border, where zeros meant x = m0."""
     weight = plan.raw(f"{key}.weight", needed_for=f"{target}.weight")
     if weight.dim() != 4 or weight.shape[1] != 3:
-        raise plan.refuse(f"{plan.name(key)}.weight has shape {list(weight.shape)}, expected [out, 3, kh, kw] (RGB input)")
+        raise plan.refuse(f"{plan.name(key)}.weight has shape {list(weight.shape)}, "
+                          "expected [out, 3, kh, kw] (RGB input)")
     if modality == "depth":
         plan.put(f"{target}.weight", weight.sum(dim=1, keepdim=True), f"{plan.name(key)}.weight summed over RGB")
         plan.copy(f"{target}.bias", f"{key}.bias")
@@ -374,7 +375,8 @@ def map_vgg(adapter: Time2Col, state: dict[str, Tensor], *, prefix: str, source:
         if len(file_stage) != len(stage):
             listed = ", ".join(plan.name(f"features.{i}") for i in file_stage)
             raise plan.refuse(f"its stage {number} has {len(file_stage)} convs ({listed}) where the adapter has "
-                              f"{len(stage)} (VGG-13 has 2 in every stage; VGG-16 and VGG-19 have 3 and 4 in the last three)")
+                              f"{len(stage)} (VGG-13 has 2 in every stage; "
+                              "VGG-16 and VGG-19 have 3 and 4 in the last three)")
         for conv_index, (conv, bn) in zip(file_stage, stage):
             key = f"features.{conv_index}"
             if first:

@@ -170,7 +170,8 @@ def profile_adapter(
     )
 
 
-PROFILE_HEADER = "| adapter | size | views | px | params | fwd GFLOP/sample | batch-1 latency ms | train samples/s | train GFLOP/s |"
+PROFILE_HEADER = ("| adapter | size | views | px | params | fwd GFLOP/sample | batch-1 latency ms "
+                  "| train samples/s | train GFLOP/s |")
 
 
 def format_profile(results: Sequence[ProfileResult]) -> str:

@@ -117,7 +117,8 @@ def plot(found: list[dict], out: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(9, 6))
     cpu = cpu_protocol()
     base = int(cpu["max_epochs"]) * windows_per_epoch(cpu)
-    for ax, key, title in ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes")):
+    panels = ((axes[0], "col", "Col (%) on unseen scenes"), (axes[1], "auroc", "col AUROC on unseen scenes"))
+    for ax, key, title in panels:
         scale = 100 if key == "col" else 1
         lines = {(p["model"], p["start"], p["recipe"]): LABELS[p["model"]] for p in found}
         several = len({line[2] for line in lines}) > 1   # name the recipe only where it differs
@@ -143,12 +144,14 @@ def plot(found: list[dict], out: Path) -> None:
 
 
 def table(found: list[dict]) -> str:
-    rows = ["| model | start | loss weights (; fine-tune) | training windows | Col (%) [95 % CI] | col AUROC [95 % CI] | train s |",
+    rows = ["| model | start | loss weights (; fine-tune) | training windows | Col (%) [95 % CI] "
+            "| col AUROC [95 % CI] | train s |",
             "|---|---|---|---|---|---|---|"]
     for p in found:
         c, a = p["col"], p["auroc"]
-        rows.append(f"| {LABELS[p['model']]} | {p['start']} | {p['recipe']} | {p['windows']:,} | {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, "
-                    f"{100 * c['ci_high']:.1f}] | {a['value']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}] | {p['train_s']:.0f} |")
+        rows.append(f"| {LABELS[p['model']]} | {p['start']} | {p['recipe']} | {p['windows']:,} "
+                    f"| {100 * c['value']:.1f} [{100 * c['ci_low']:.1f}, {100 * c['ci_high']:.1f}] "
+                    f"| {a['value']:.3f} [{a['ci_low']:.3f}, {a['ci_high']:.3f}] | {p['train_s']:.0f} |")
     return "\n".join(rows)
 
 

@@ -111,7 +111,8 @@ def val_auroc(adapter: torch.nn.Module, val: WindowDataset) -> dict[str, float]:
         probs.append(torch.sigmoid(adapter(batch["frames"]).col_logit))
         cols.append(batch["col"])
     p, y = torch.cat(probs).numpy(), torch.cat(cols).numpy()
-    return {"val_col_auroc": round(float(roc_auc_score(y, p)), 4), "val_col_acc": round(float(((p >= 0.5) == y).mean()), 4)}
+    return {"val_col_auroc": round(float(roc_auc_score(y, p)), 4),
+            "val_col_acc": round(float(((p >= 0.5) == y).mean()), 4)}
 
 
 def main() -> None:
@@ -134,7 +135,8 @@ def main() -> None:
             for name, subset, modality in (("train", "train", "rgb"), ("train_depth", "train", "depth"),
                                            ("val", "val", "rgb"))}
     recipe = Recipe.cpu()
-    report = {"model": args.model, "arms": args.arms, "views": args.views, "pretrain_steps": args.pretrain_steps, "seed": args.seed}
+    report = {"model": args.model, "arms": args.arms, "views": args.views, "pretrain_steps": args.pretrain_steps,
+              "seed": args.seed}
     for arm in args.arms:
         torch.manual_seed(args.seed)
         adapter = build_adapter(args.model, views=args.views, modality="rgb", map=True, image_size=64, size="cpu")

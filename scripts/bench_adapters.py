@@ -115,7 +115,8 @@ def main() -> None:
     args = parser.parse_args()
     unknown = sorted(set(args.only or ()) - set(CONFIGS))
     if unknown:
-        parser.error(f"unknown configuration(s) {', '.join(map(repr, unknown))}; valid: {', '.join(map(repr, CONFIGS))}")
+        parser.error(f"unknown configuration(s) {', '.join(map(repr, unknown))}; "
+                     f"valid: {', '.join(map(repr, CONFIGS))}")
     torch.set_num_threads(args.threads)
     global CLOCK
     if args.cpu_time:

@@ -10,7 +10,8 @@ is kept in the process (``benchmark.memory``; ``--default-malloc`` leaves glibc'
 measurements and the median is reported. ``--cpu-time`` times this process's own CPU time, which
 with one thread does not count a neighbour's share of a shared machine.
 
-    OMP_NUM_THREADS=1 .venv/bin/python scripts/bench_eval.py --model copilot_4d_stv_full --windows 64 --repeats 3 --cpu-time
+    OMP_NUM_THREADS=1 .venv/bin/python scripts/bench_eval.py --model copilot_4d_stv_full --windows 64 \\
+        --repeats 3 --cpu-time
 """
 from __future__ import annotations
 
@@ -96,10 +97,13 @@ def main() -> None:
     med = {k: statistics.median(v) for k, v in rates.items()}
     timing = "process CPU time" if args.cpu_time else "wall clock"
     print(f"{args.model} ({cfg.protocol.name}, {args.windows} windows, torch threads {torch.get_num_threads()}, "
-          f"{timing}, median of {args.repeats}, freed memory {'retained' if retained else 'returned (glibc default)'}):")
+          f"{timing}, median of {args.repeats}, "
+          f"freed memory {'retained' if retained else 'returned (glibc default)'}):")
     print(f"  training   {med['train']:7.1f} windows/s (batch {batch})")
-    print(f"  evaluation {med['evaluate']:7.1f} windows/s (batch {eval_batch}) = {med['evaluate'] / med['train']:.2f}x training")
-    print(f"  forward    {med['forward']:7.1f} windows/s (no loader, no maps) = {med['forward'] / med['train']:.2f}x training")
+    print(f"  evaluation {med['evaluate']:7.1f} windows/s (batch {eval_batch}) "
+          f"= {med['evaluate'] / med['train']:.2f}x training")
+    print(f"  forward    {med['forward']:7.1f} windows/s (no loader, no maps) "
+          f"= {med['forward'] / med['train']:.2f}x training")
     print("  where predict's time goes (cProfile, share of predict):")
     for part, share in predict_profile(eval_rate, clock, type(adapter)).items():
         print(f"    {part:<34} {share:6.1%}")

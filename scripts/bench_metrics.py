@@ -31,10 +31,12 @@ def synthetic(n: int, seed: int) -> tuple[pd.DataFrame, pd.DataFrame]:
     joint_prob = np.clip(0.4 * joint + 0.6 * rng.random((n, NUM_JOINTS)), 0, 1)
     ids = np.char.add("w", np.arange(n).astype(str))
     labels = pd.DataFrame(
-        {"sample_id": ids, "sequence_id": sequence.astype(str), "col": col.astype(int), "joint": list(joint.astype(int))}
+        {"sample_id": ids, "sequence_id": sequence.astype(str), "col": col.astype(int),
+         "joint": list(joint.astype(int))}
     )
     perm = rng.permutation(n)
-    predictions = pd.DataFrame({"sample_id": ids[perm], "col_prob": col_prob[perm], "joint_prob": list(joint_prob[perm])})
+    predictions = pd.DataFrame({"sample_id": ids[perm], "col_prob": col_prob[perm],
+                                "joint_prob": list(joint_prob[perm])})
     return labels, predictions
 
 

@@ -128,7 +128,8 @@ def render(timings: list[Timing], *, command: str, machine: list[str]) -> str:
     for t in timings:
         paper = f"{t.paper_s:.2f}" if t.size == "paper" else "-"
         lines.append(f"| {t.variant} | {MODEL} | {t.views} | {t.size} | {t.image_size} | {t.params:,} | {t.device} | "
-                     f"{t.mode} | {t.median_s:.4f} | {min(t.seconds):.4f} | {len(t.seconds)} | {t.first_s:.2f} | {paper} |")
+                     f"{t.mode} | {t.median_s:.4f} | {min(t.seconds):.4f} | {len(t.seconds)} | {t.first_s:.2f} "
+                     f"| {paper} |")
     return "\n".join(lines) + "\n"
 
 
@@ -166,7 +167,8 @@ def main(argv: list[str] | None = None) -> None:
         f"measured {datetime.now(timezone.utc).isoformat(timespec='minutes')}; warm-up {args.warmup} passes, "
         f"then up to {args.repeats} timed passes or {args.budget_s:g} s per configuration",
     ]
-    command = " ".join([".venv/bin/python", "scripts/bench_runtime.py", *map(shlex.quote, sys.argv[1:] if argv is None else argv)])
+    given = sys.argv[1:] if argv is None else argv
+    command = " ".join([".venv/bin/python", "scripts/bench_runtime.py", *map(shlex.quote, given)])
     text = render(timings, command=command, machine=machine)
     previous = args.out.read_text() if args.out.exists() else ""
     kept = previous[previous.index(KEEP_MARKER):] if KEEP_MARKER in previous else ""

@@ -104,12 +104,14 @@ def train_rates(labels: WindowLabels) -> dict[str, dict[str, float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path("data/synth_small"))
-    parser.add_argument("--out", type=Path, default=None, help="default: leaderboards/<dataset>/cpu/joint_reference.json")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="default: leaderboards/<dataset>/cpu/joint_reference.json")
     parser.add_argument("--run", type=Path, nargs="+", default=[], help="training folders to score on val instead")
     args = parser.parse_args()
     missing = [str(r) for r in args.run if not (r / "model.pt").is_file()]
     if missing:
-        parser.exit(2, f"error: no model.pt in {missing[0]}; --run takes a training folder (the one holding model.pt)\n")
+        parser.exit(2, f"error: no model.pt in {missing[0]}; "
+                       "--run takes a training folder (the one holding model.pt)\n")
     dataset = open_dataset(args.data)
     split = split_for_dataset(dataset)
     rows = {subset: positive_rows(dataset.windows, set(split.subset(subset))) for subset in SUBSETS}

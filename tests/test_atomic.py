@@ -44,7 +44,8 @@ def test_write_once_bytes_refuses_to_replace_and_refuse_overwrite_takes_a_hint(t
     path = tmp_path / "avoidance.json"
     refuse_overwrite(path)  # nothing there yet
     write_once_bytes(path, b"first")
-    with pytest.raises(BenchmarkError, match=f"refusing to overwrite finished file {path}; delete it or choose another"):
+    with pytest.raises(BenchmarkError, match=f"refusing to overwrite finished file {path}; "
+                                             "delete it or choose another"):
         write_once_bytes(path, b"second")
     with pytest.raises(BenchmarkError, match=f"refusing to overwrite finished file {path}; delete it or pass out=DIR"):
         refuse_overwrite(path, hint="delete it or pass out=DIR")

@@ -120,7 +120,8 @@ def test_registered_adapter_without_config_becomes_model_name(monkeypatch):
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     registry.register_adapter("plugin_net")(lambda **kwargs: None)
     assert rewrite_overrides(["model=plugin_net", "seed=1"]) == ["model.name=plugin_net", "seed=1"]
-    with pytest.raises(BenchmarkError, match="model=plugin_net,time2col: a sweep must list models that all have configs"):
+    with pytest.raises(BenchmarkError, match="model=plugin_net,time2col: a sweep must list models "
+                                             "that all have configs"):
         rewrite_overrides(["model=plugin_net,time2col"])
 
 

@@ -134,7 +134,8 @@ def test_attention_stages_returns_the_checked_stages():
          r"stage 1 has tokens \[1, 1, 5, 9\], but the first stage has \[1, 1, 5, 4\]"),
         ([_stage(index=())], "stage 0 needs one index per weights tensor and at least one, got 1 and 0"),
         ([_stage(weights=(torch.ones(5, 4, 3),))],
-         r"stage 0 weights \[5, 4, 3\] and index \[5, 4\] do not form \[G, L, L\] and \[G, L\] sequences covering the 20"),
+         r"stage 0 weights \[5, 4, 3\] and index \[5, 4\] do not form \[G, L, L\] and \[G, L\] sequences "
+         r"covering the 20"),
         ([_stage(groups=4, length=4)], r"weights \[4, 4, 4\] and index \[4, 4\] do not form .* covering the 20 tokens"),
     ],
 )

@@ -40,7 +40,8 @@ class Import:
 
 
 def package_of(module: str) -> str:
-    """``benchmark.eval.rescore`` -> ``eval``; ``benchmark`` -> ``__init__``; anything in ``baselines`` -> ``baselines``."""
+    """``benchmark.eval.rescore`` -> ``eval``; ``benchmark`` -> ``__init__``; anything in ``baselines`` ->
+    ``baselines``."""
     parts = module.split(".")
     if parts[0] == "baselines":
         return "baselines"

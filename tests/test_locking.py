@@ -133,7 +133,8 @@ def test_a_symlinked_lock_file_is_refused_and_its_target_untouched(tmp_path: Pat
     folder = tmp_path / "run"
     folder.mkdir()
     (folder / ".lock").symlink_to(victim)
-    with pytest.raises(BenchmarkError, match=rf"lock file {folder}/.lock is a symbolic link \(to {victim}\); remove it"):
+    with pytest.raises(BenchmarkError, match=rf"lock file {folder}/.lock is a symbolic link \(to {victim}\); "
+                                             r"remove it"):
         with folder_lock(folder, what="run folder"):
             pass
     assert victim.read_text() == "keep me"

@@ -95,7 +95,8 @@ def test_an_outside_config_folder_and_a_command_line_target_reach_the_cli(capsys
     (conf / "my_prior.yaml").write_text("_target_: baselines.prior.Prior\nviews: root\nmodality: rgb\nmap: true\n"
                                         "size: null\noptions: {}\ninit: null\n")
     main(["run", f"hydra.searchpath=[file://{tmp_path / 'my_conf'}]", "model=my_prior", "data=synth_tiny",
-          "protocol=smoke", f"paths.data={tiny_data_root}", f"paths.runs={tmp_path / 'runs'}", "bootstrap.replicates=10"])
+          "protocol=smoke", f"paths.data={tiny_data_root}", f"paths.runs={tmp_path / 'runs'}",
+          "bootstrap.replicates=10"])
     folder = Path(capsys.readouterr().out.strip().splitlines()[-1])
     assert json.loads((folder / "result.json").read_text())["model"]["name"] == "baselines.prior.Prior"
     main(["validate", "model.name=null", "model._target_=baselines.prior.Prior", "data=synth_tiny",

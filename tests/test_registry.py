@@ -35,7 +35,8 @@ class Echo(nn.Module):
 
 
 def test_list_adapters_does_not_import_torch():
-    code = "import sys; from benchmark.registry import list_adapters; print(list_adapters()); print('torch' in sys.modules)"
+    code = ("import sys; from benchmark.registry import list_adapters; print(list_adapters()); "
+            "print('torch' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[0] == str(SHIPPED) and out[1] == "False"
 

@@ -32,7 +32,8 @@ def test_slurm_config_composes_with_the_job_parameters() -> None:
     launcher = cfg.hydra.launcher
     assert launcher._target_ == "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"
     assert (launcher.name, launcher.timeout_min, launcher.nodes, launcher.tasks_per_node, launcher.gpus_per_node,
-            launcher.cpus_per_task, launcher.mem_gb, launcher.array_parallelism) == ("copilot-bench", 240, 1, 1, 1, 8, 64, 16)
+            launcher.cpus_per_task, launcher.mem_gb,
+            launcher.array_parallelism) == ("copilot-bench", 240, 1, 1, 1, 8, 64, 16)
     assert launcher.partition == "gpu" and launcher.account is None
     assert launcher.submitit_folder == "runs/multirun/.submitit/%j"  # inside the sweep folder
 

@@ -26,7 +26,8 @@ from tests.cli_helpers import cli_fails as _fails
     ("protocol.augment.color=1.5", "protocol.augment.color=1.5: must be a number in [0, 1]"),
     ("protocol.augment.shuffle=-1", "protocol.augment.shuffle=-1: must be a number in [0, 1]"),
     ("protocol.optimizer.decay_all=maybe", "protocol.optimizer.decay_all='maybe': must be true or false"),
-    ("protocol.optimizer.name=adam", "protocol.optimizer.name='adam': must be one of adamw, sgd (did you mean 'adamw'?)"),
+    ("protocol.optimizer.name=adam",
+     "protocol.optimizer.name='adam': must be one of adamw, sgd (did you mean 'adamw'?)"),
     ("protocol.scheduler.milestones=[3,2]", "protocol.scheduler.milestones=[3, 2]: must be an increasing list"),
     ("protocol.monitor.mode=low", "protocol.monitor.mode='low': must be one of min, max"),
     ("model.views=haed", "model.views='haed': unknown view 'haed'. Did you mean 'head'?"),
@@ -82,14 +83,17 @@ def test_optional_protocol_keys_are_added_where_the_protocol_leaves_them_out():
     ``init_lr_scale`` or ``pretrained``)."""
     assert check_overrides(["protocol=cpu", "protocol.optimizer.decay_all=false"]) == [
         "protocol=cpu", "+protocol.optimizer.decay_all=false"]
-    assert check_overrides(["protocol=smoke", "protocol.optimizer.init_lr_scale=0.3", "protocol.pretrained=shipped"]) == [
+    assert check_overrides(["protocol=smoke", "protocol.optimizer.init_lr_scale=0.3",
+                            "protocol.pretrained=shipped"]) == [
         "protocol=smoke", "+protocol.optimizer.init_lr_scale=0.3", "+protocol.pretrained=shipped"]
     assert check_overrides(["protocol=cpu", "protocol.augment.color=0.3", "protocol.augment.shuffle=1"]) == [
         "protocol=cpu", "+protocol.augment.color=0.3", "+protocol.augment.shuffle=1"]
     assert check_overrides(["protocol=smoke", "protocol.loss_weights.joint_pos=2"]) == [
         "protocol=smoke", "+protocol.loss_weights.joint_pos=2"]
-    assert check_overrides(["protocol=cpu", "protocol.loss_weights.joint_pos=3", "protocol.optimizer.init_lr_scale=0.5"]) == [
-        "protocol=cpu", "protocol.loss_weights.joint_pos=3", "protocol.optimizer.init_lr_scale=0.5"]  # present in cpu: set as they are
+    # present in cpu: set as they are
+    assert check_overrides(["protocol=cpu", "protocol.loss_weights.joint_pos=3",
+                            "protocol.optimizer.init_lr_scale=0.5"]) == [
+        "protocol=cpu", "protocol.loss_weights.joint_pos=3", "protocol.optimizer.init_lr_scale=0.5"]
 
 
 def test_keys_of_the_chosen_group_option_count():

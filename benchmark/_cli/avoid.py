@@ -5,7 +5,8 @@ from __future__ import annotations
 SUMMARY = 'closed-loop collision avoidance in the simulator'
 #: A typical command line (shown in the usage beside the summary).
 EXAMPLE = ''
-KEYS: tuple[str, ...] = ('checkpoint=RUN', 'model=<adapter>', 'split=...', 'data=<tier>', 'avoid.*', 'bootstrap.*', 'out=DIR')
+KEYS: tuple[str, ...] = ('checkpoint=RUN', 'model=<adapter>', 'split=...', 'data=<tier>', 'avoid.*', 'bootstrap.*',
+                         'out=DIR')
 
 
 def main(cfg) -> None:

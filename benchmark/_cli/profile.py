@@ -5,7 +5,8 @@ from __future__ import annotations
 SUMMARY = 'parameters, FLOPs, latency'
 #: A typical command line (shown in the usage beside the summary).
 EXAMPLE = 'profile model=<adapter> [size=cpu|paper]'
-KEYS: tuple[str, ...] = ('model=<adapter>', 'size=cpu|paper|tiny', 'profile.batch_size', 'profile.steps', 'profile.device')
+KEYS: tuple[str, ...] = ('model=<adapter>', 'size=cpu|paper|tiny', 'profile.batch_size', 'profile.steps',
+                         'profile.device')
 
 
 def main(cfg) -> None:

@@ -9,7 +9,10 @@ from benchmark.errors import BenchmarkError
 SUMMARY = 'train (or reuse) and evaluate'
 #: A typical command line (shown in the usage beside the summary).
 EXAMPLE = 'run model=<adapter> split=unseen_motions|unseen_scenes'
-KEYS: tuple[str, ...] = ('model=<adapter>', 'split=unseen_motions|unseen_scenes', 'data=<tier>', 'protocol=cpu|paper|smoke|...', 'seed', 'resume', 'experiment=paper_table1|paper_table2', 'workers', 'trainer.*', 'bootstrap.*', 'joint_decision=val|fixed', 'paths.data', 'paths.runs')
+KEYS: tuple[str, ...] = ('model=<adapter>', 'split=unseen_motions|unseen_scenes', 'data=<tier>',
+                         'protocol=cpu|paper|smoke|...', 'seed', 'resume', 'experiment=paper_table1|paper_table2',
+                         'workers', 'trainer.*', 'bootstrap.*', 'joint_decision=val|fixed', 'paths.data',
+                         'paths.runs')
 
 
 def main(cfg) -> None:

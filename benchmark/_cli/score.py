@@ -5,7 +5,9 @@ from __future__ import annotations
 SUMMARY = 're-score saved predictions'
 #: A typical command line (shown in the usage beside the summary).
 EXAMPLE = 'score PREDICTIONS split=... [data=...]'
-KEYS: tuple[str, ...] = ('PREDICTIONS', 'split=...', 'subset=...', "data=... (read from the predictions' record when absent)", 'out=FILE', 'bootstrap.*', 'paths.data')
+KEYS: tuple[str, ...] = ('PREDICTIONS', 'split=...', 'subset=...',
+                         "data=... (read from the predictions' record when absent)", 'out=FILE', 'bootstrap.*',
+                         'paths.data')
 #: Its first positional argument becomes this override.
 POSITIONAL = 'predictions'
 #: Reads the dataset a predictions file was made on from the record beside it.

@@ -220,7 +220,8 @@ def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Seq
                     "none": NoController,
                     "oracle": lambda: OracleController(delta_rad=delta_rad, collision_step=original,
                                                        contact_points=stored["contact_points"]),
-                    "model": lambda: ModelController(adapter, frames=renderer, delta_rad=delta_rad, threshold=threshold),
+                    "model": lambda: ModelController(adapter, frames=renderer, delta_rad=delta_rad,
+                                                     threshold=threshold),
                 }
                 for policy in order:
                     start = scene.start(key.sequence_index)

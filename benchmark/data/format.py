@@ -331,7 +331,8 @@ def _read_parquet(path: Path) -> pd.DataFrame:
 
 
 #: dataset.json fields an open reads, by section.
-META_FIELDS = {"name": None, "shapes": tuple(ARRAYS), "counts": ("windows", "sequences"), "sha256": ("labels", "frames")}
+META_FIELDS = {"name": None, "shapes": tuple(ARRAYS), "counts": ("windows", "sequences"),
+               "sha256": ("labels", "frames")}
 
 
 def _check_meta(meta: dict[str, Any], path: Path) -> None:

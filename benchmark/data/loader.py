@@ -87,7 +87,8 @@ class WindowDataset(TorchDataset):
         h, wd = self.dataset.image_size
         self._ky, self._kxt = gaussian_matrix(h, heatmap_sigma), gaussian_matrix(wd, heatmap_sigma).T.copy()
         self._col = w["col"].to_numpy()
-        self._joint = np.stack(w["joint"].to_numpy()).astype(np.float32) if len(w) else np.zeros((0, NUM_JOINTS), np.float32)
+        self._joint = (np.stack(w["joint"].to_numpy()).astype(np.float32) if len(w)
+                       else np.zeros((0, NUM_JOINTS), np.float32))
         self._start = w["map_start"].to_numpy()
         self._count = w["map_count"].to_numpy()
         self._cstep = w["collision_step"].fillna(-1).astype(int).to_numpy()

@@ -25,7 +25,8 @@ def tier_names() -> list[str]:
 
 
 def imported_names(root: Path) -> list[str]:
-    """Datasets under ``root`` that are no shipped tier (imported with ``import-official``): folders with a dataset.json."""
+    """Datasets under ``root`` that are no shipped tier (imported with ``import-official``): folders with a
+    dataset.json."""
     if not root.is_dir():
         return []
     tiers = set(tier_names())
@@ -43,7 +44,8 @@ def check_not_corpus(data: Mapping[str, Any]) -> None:
     reads such a tier whole."""
     if data.get("corpus"):
         raise BenchmarkError(f"data={data.get('name')} has no split (corpus: true: a pretraining corpus or the probe "
-                             f"tier) to train or score by split on; `evaluate MODEL data={data.get('name')} subset=all` "
+                             "tier) to train or score by split on; "
+                             f"`evaluate MODEL data={data.get('name')} subset=all` "
                              f"scores a model on all of it; valid: {', '.join(benchmark_tiers())}")
 
 

@@ -142,7 +142,8 @@ def load_split(tier: str) -> Split:
     path = _shipped(tier)
     if path is None:
         names = [p.name for p in _splits_dir().iterdir() if p.name.endswith(".json")]
-        valid = {n.split(".")[0] for n in names if any(n.endswith(f".sim{SIM_VERSION}.v{v}.json") for v in SPLIT_VERSIONS)}
+        valid = {n.split(".")[0] for n in names
+                 if any(n.endswith(f".sim{SIM_VERSION}.v{v}.json") for v in SPLIT_VERSIONS)}
         valid |= {n[: -len(".v1.json")] for n in names if n.endswith(".v1.json") and ".sim" not in n}
         raise unknown_name("split tier", tier, valid)
     return read_split(path)

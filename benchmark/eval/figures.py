@@ -60,7 +60,8 @@ def _open_run(folder: Path) -> _Run:
         if maps is None:
             raise BenchmarkError(f"run {folder} predicts maps but has no {MAPS_FILE}")
         if len(maps) != len(predictions):
-            raise BenchmarkError(f"{folder / MAPS_FILE} has {len(maps)} rows but {PREDICTIONS_FILE} has {len(predictions)}")
+            raise BenchmarkError(f"{folder / MAPS_FILE} has {len(maps)} rows "
+                                 f"but {PREDICTIONS_FILE} has {len(predictions)}")
     return _Run(folder=folder, adapter=adapter, data_name=str(cfg.data.name), subset=str(cfg.split.subset),
                 heatmap_sigma=float(cfg.protocol.heatmap_sigma), predictions=predictions, maps=maps)
 
@@ -117,7 +118,8 @@ def _joint_text(prob: np.ndarray) -> str:
 
 def draw_panel(path: Path, *, images: np.ndarray, rows: list[tuple[str, np.ndarray]], view_names: list[str],
                title: str) -> Path:
-    """Save a grid: columns = views x frames of ``images [V, T, H, W, 3]``, one row per ``(label, maps [V, T, H, W])``."""
+    """Save a grid: columns = views x frames of ``images [V, T, H, W, 3]``, one row per
+    ``(label, maps [V, T, H, W])``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -189,7 +191,8 @@ def _draw(run: _Run, out: Path, *, dataset: Any, split: Any, samples: int, atten
     for item in choose_samples(labels, samples):
         sample_id = str(labels.at[item, "sample_id"])
         if sample_id not in row_of:
-            raise BenchmarkError(f"window {sample_id} of subset {run.subset} is missing from {run.folder / PREDICTIONS_FILE}")
+            raise BenchmarkError(f"window {sample_id} of subset {run.subset} is missing from "
+                                 f"{run.folder / PREDICTIONS_FILE}")
         row = row_of[sample_id]
         frames = data.frames(item)
         gt, valid = data.heatmaps(item)
@@ -204,7 +207,8 @@ def _draw(run: _Run, out: Path, *, dataset: Any, split: Any, samples: int, atten
         prediction = run.predictions.iloc[row]
         truth = [JOINTS[j] for j in np.flatnonzero(np.asarray(labels.at[item, "joint"]) > 0.5)]
         title = (f"{sample_id}   collision: true, predicted {float(prediction['col_prob']):.2f}\n"
-                 f"joints true: {', '.join(truth) or '-'}   predicted: {_joint_text(np.asarray(prediction['joint_prob']))}")
+                 f"joints true: {', '.join(truth) or '-'}   "
+                 f"predicted: {_joint_text(np.asarray(prediction['joint_prob']))}")
         images = np.stack([_display(frames[v]) for v in views])
         paths.append(draw_panel(out / f"{sample_id}.png", images=images, rows=rows,
                                 view_names=[run.adapter.views[v] for v in views], title=title))
@@ -227,8 +231,8 @@ def figures_command(cfg: Any) -> None:
     from benchmark.eval.transfer import subset_split
 
     if not cfg.checkpoint:
-        raise BenchmarkError("figures needs checkpoint=<run folder> (the <split>/ folder, or the training folder) or an "
-                             "evaluate folder (evaluate <row>.model.pt data=... writes one)")
+        raise BenchmarkError("figures needs checkpoint=<run folder> (the <split>/ folder, or the training folder) "
+                             "or an evaluate folder (evaluate <row>.model.pt data=... writes one)")
     folder = resolve_run_folder(Path(cfg.checkpoint), str(cfg.split.name))
     other = resolve_run_folder(Path(cfg.other), str(cfg.split.name)) if cfg.get("other") else None
     samples = cfg.get("samples", 4)

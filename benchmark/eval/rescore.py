@@ -181,7 +181,8 @@ def compare_command(cfg: DictConfig) -> str:
     lines = [f"paired bootstrap, {path_a} minus {path_b} ({len(labels)} windows):"]
     for metric, r in results.items():
         better = "higher" if metric_info(metric).higher_is_better else "lower"
-        lines.append(f"  {metric:<10} {better} is better  diff {r['diff']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]  "
+        lines.append(f"  {metric:<10} {better} is better  diff {r['diff']:+.4f} "
+                     f"[{r['ci_low']:+.4f}, {r['ci_high']:+.4f}]  "
                      f"p={r['p_value']:.4f}")
     return "\n".join(lines)
 

@@ -204,7 +204,8 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         if tmp_maps.exists():
             os.replace(tmp_maps, out / MAPS_FILE)
         artifacts = {k: {"file": f, "sha256": sha256_file(out / f)}
-                     for k, f in (("predictions", PREDICTIONS_FILE), ("kl_terms", KL_TERMS_FILE)) if (out / f).is_file()}
+                     for k, f in (("predictions", PREDICTIONS_FILE), ("kl_terms", KL_TERMS_FILE))
+                     if (out / f).is_file()}
         record = validate_evaluation({
             **draft, "counts": scores.counts, "provenance": provenance(), "artifacts": artifacts,
             "metrics": {k: (None if v is None else v.to_dict()) for k, v in scores.metrics.items()},

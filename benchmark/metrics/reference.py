@@ -16,7 +16,8 @@ from benchmark.metrics.table import RESOLUTIONS, group_any, prf
 
 #: Every constant joint set, smallest first: [2^10, 10] booleans (ties in a search keep the smallest).
 CANDIDATES: np.ndarray = np.array(
-    [[j in c for j in range(NUM_JOINTS)] for r in range(NUM_JOINTS + 1) for c in itertools.combinations(range(NUM_JOINTS), r)]
+    [[j in c for j in range(NUM_JOINTS)]
+     for r in range(NUM_JOINTS + 1) for c in itertools.combinations(range(NUM_JOINTS), r)]
 )
 
 

@@ -161,7 +161,8 @@ def _ece_gap(w: Windows) -> np.ndarray:
 
 
 def _group_statistics(n: int) -> tuple[Statistic, ...]:
-    counts = tuple(Statistic(name=f"{c}@{n}", per_window=partial(Windows.counts, n=n, which=c)) for c in ("tp", "fp", "fn"))
+    counts = tuple(Statistic(name=f"{c}@{n}", per_window=partial(Windows.counts, n=n, which=c))
+                   for c in ("tp", "fp", "fn"))
     scores = tuple(
         Statistic(name=f"{prefix}{kind}@{n}", per_window=lambda w, kind=kind, keep=keep: w.prf(n, kind) * keep(w))
         for kind in ("prec", "rec", "f1")

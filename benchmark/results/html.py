@@ -140,7 +140,8 @@ def _group(group: PageGroup) -> list[str]:
     if group.protocol_text is None:
         out.append(f"<p><code>{escape(group.protocol)}</code> is not a protocol of this copilot-bench.</p>")
     else:
-        out.append(f"<p>As configured in this copilot-bench (<code>benchmark/conf/protocol/{escape(group.protocol)}.yaml"
+        out.append("<p>As configured in this copilot-bench "
+                   f"(<code>benchmark/conf/protocol/{escape(group.protocol)}.yaml"
                    "</code>). Result files record the protocol's name only: a result made at an earlier git revision "
                    "(listed above) was trained under that revision's version of this file.</p>")
         out.append(f"<pre>{escape(group.protocol_text)}</pre>")

@@ -25,7 +25,8 @@ def collect_results(sources: Sequence[Path]) -> list[Path]:
             decision = ARTIFACT_NAMES["decision"].format(row="")      # a published decision is no result
             found.update(p.resolve() for p in source.rglob("results/*.json") if not p.name.endswith(decision))
         else:
-            raise BenchmarkError(f"result source {source} does not exist (give run folders, leaderboards or result files)")
+            raise BenchmarkError(f"result source {source} does not exist "
+                                 "(give run folders, leaderboards or result files)")
     return sorted(found)
 
 

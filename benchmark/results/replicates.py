@@ -7,8 +7,9 @@ The difference of their stored replicates is then the paired bootstrap that ``co
 on their predictions, equal to it up to the float32 storage (~1e-7).
 
 Stored under ``curves["bootstrap"]``: ``{encoding, n_boot, seed, sequences, metrics}`` and, for a
-scene bootstrap, ``unit: "scene"`` (absent: sequences were resampled); each metric a base64 string of ``n_boot`` little-endian float32 values (NaN = undefined in that
-replicate) — 5.3 kB per metric instead of ~25 kB as a JSON list.
+scene bootstrap, ``unit: "scene"`` (absent: sequences were resampled); each metric a base64 string of
+``n_boot`` little-endian float32 values (NaN = undefined in that replicate) — 5.3 kB per metric
+instead of ~25 kB as a JSON list.
 """
 from __future__ import annotations
 

@@ -170,7 +170,8 @@ def _convert(value: Any, hint: Any, where: str, source: str) -> Any:
     if origin is dict or origin is list:
         container = dict if origin is dict else list
         if not isinstance(value, container):
-            raise BenchmarkError(f"{source}: field {where!r} must be a {container.__name__}, got {type(value).__name__}")
+            raise BenchmarkError(f"{source}: field {where!r} must be a {container.__name__}, "
+                                 f"got {type(value).__name__}")
         item = typing.get_args(hint)[-1]
         if origin is dict:
             return {str(k): _convert(v, item, f"{where}.{k}", source) for k, v in value.items()}
@@ -191,18 +192,21 @@ def build_record(cls: type, value: Any, where: str, source: str) -> Any:
     """``value`` as the dataclass ``cls``, every field checked against its type hint (strict: unknown
     and missing fields are errors naming ``source`` and the field)."""
     if not isinstance(value, dict):
-        raise BenchmarkError(f"{source}: field {where or '(top level)'!r} must be an object, got {type(value).__name__}")
+        raise BenchmarkError(f"{source}: field {where or '(top level)'!r} must be an object, "
+                             f"got {type(value).__name__}")
     hints = typing.get_type_hints(cls)
     fields = [f for f in dataclasses.fields(cls) if f.name != "source"]
     names = [f.name for f in fields]
-    optional = {f.name for f in fields if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
+    optional = {f.name for f in fields
+                if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
     prefix = f"{where}." if where else ""
     missing = [n for n in names if n not in value and n not in optional]
     if missing:
         raise BenchmarkError(f"{source}: missing field(s) {', '.join(prefix + n for n in missing)}")
     unknown = sorted(set(value) - set(names))
     if unknown:
-        raise BenchmarkError(f"{source}: unknown field(s) {', '.join(prefix + n for n in unknown)}; valid: {', '.join(names)}")
+        raise BenchmarkError(f"{source}: unknown field(s) {', '.join(prefix + n for n in unknown)}; "
+                             f"valid: {', '.join(names)}")
     return cls(**{n: _convert(value[n], hints[n], prefix + n, source) for n in names if n in value})
 
 
@@ -239,7 +243,8 @@ def _check_semantics(record: ResultRecord, source: str) -> None:
     else:
         bad = [v for v in views if v not in VIEWS]
         if bad or not views:
-            raise BenchmarkError(f"{source}: field 'model.views' lists unknown view(s) {bad or '(empty)'}; valid: {', '.join(VIEWS)}")
+            raise BenchmarkError(f"{source}: field 'model.views' lists unknown view(s) {bad or '(empty)'}; "
+                                 f"valid: {', '.join(VIEWS)}")
     try:
         datetime.fromisoformat(record.created)
     except ValueError:

@@ -93,7 +93,8 @@ def _check_probabilities(values: np.ndarray, ids: pd.Series, what: str) -> None:
     rows = values.reshape(len(values), -1)
     nonfinite = ~np.isfinite(rows).all(axis=1)
     if nonfinite.any():
-        raise BenchmarkError(f"{what} has NaN/inf in {int(nonfinite.sum())} row(s): {_examples(ids[nonfinite].tolist())}")
+        raise BenchmarkError(f"{what} has NaN/inf in {int(nonfinite.sum())} row(s): "
+                             f"{_examples(ids[nonfinite].tolist())}")
     outside = ((rows < 0) | (rows > 1)).any(axis=1)
     if outside.any():
         raise BenchmarkError(
@@ -115,7 +116,8 @@ def _check_maps(maps: np.ndarray, ids: pd.Series, map_shape: tuple[int, ...] | N
     expected = None if map_shape is None else tuple(map_shape) if len(map_shape) == 5 else (len(ids), *map_shape)
     if maps.ndim != 5 or (expected is not None and tuple(maps.shape) != expected) or len(maps) != len(ids):
         want = expected if expected is not None else f"({len(ids)}, V, T, H, W)"
-        raise BenchmarkError(f"maps have shape {tuple(maps.shape)}; expected {want} ([N, V, T, H, W], predictions' row order)")
+        raise BenchmarkError(f"maps have shape {tuple(maps.shape)}; expected {want} "
+                             "([N, V, T, H, W], predictions' row order)")
     for start in range(0, len(maps), MAP_CHUNK):
         chunk = np.asarray(maps[start : start + MAP_CHUNK], dtype=np.float64)
         rows = ids.iloc[start : start + MAP_CHUNK]
@@ -125,7 +127,8 @@ def _check_maps(maps: np.ndarray, ids: pd.Series, map_shape: tuple[int, ...] | N
             raise BenchmarkError(f"maps have NaN/inf for {int(bad.sum())} window(s): {_examples(rows[bad].tolist())}")
         bad = (flat < 0).any(axis=1)
         if bad.any():
-            raise BenchmarkError(f"maps have negative values for {int(bad.sum())} window(s): {_examples(rows[bad].tolist())}")
+            raise BenchmarkError(f"maps have negative values for {int(bad.sum())} window(s): "
+                                 f"{_examples(rows[bad].tolist())}")
         sums = chunk.sum(axis=(3, 4))
         bad = (np.abs(sums - 1) > MAP_SUM_TOLERANCE).any(axis=(1, 2))
         if bad.any():
@@ -154,10 +157,12 @@ def _aligned(
         order = _unique_index(pred_ids, "predictions").get_indexer(label_ids)
     missing = label_ids[order < 0]
     if len(missing):
-        raise BenchmarkError(f"predictions miss {len(missing)} of {len(label_ids)} labelled window(s): {_examples(missing.tolist())}")
+        raise BenchmarkError(f"predictions miss {len(missing)} of {len(label_ids)} labelled window(s): "
+                             f"{_examples(missing.tolist())}")
     if len(pred_ids) > len(label_ids):
         extra = pred_ids[~pred_ids.isin(label_ids)]
-        raise BenchmarkError(f"predictions have {len(extra)} sample_id(s) not in the labels: {_examples(extra.tolist())}")
+        raise BenchmarkError(f"predictions have {len(extra)} sample_id(s) not in the labels: "
+                             f"{_examples(extra.tolist())}")
     col_prob = _numeric(predictions["col_prob"], "col_prob")
     _check_probabilities(col_prob, pred_ids, "col_prob")
     joint_prob = _matrix(predictions["joint_prob"], pred_ids, "joint_prob")
@@ -319,13 +324,15 @@ def read_kl_terms(file: Path, sample_ids: Sequence[str]) -> KLTerms:
     except Exception as exc:  # pyarrow raises several unrelated types for damaged files
         raise BenchmarkError(f"cannot read KL terms file {file}: {str(exc).splitlines()[0]}") from None
     if list(table.columns) != list(KL_TERM_COLUMNS):
-        raise BenchmarkError(f"KL terms file {file} has columns {list(table.columns)}; expected {list(KL_TERM_COLUMNS)}")
+        raise BenchmarkError(f"KL terms file {file} has columns {list(table.columns)}; "
+                             f"expected {list(KL_TERM_COLUMNS)}")
     table = table.set_index("sample_id")
     ids = [str(i) for i in sample_ids]
     if not table.index.is_unique or set(table.index) != set(ids):
         missing = len(set(ids) - set(table.index))
         raise BenchmarkError(f"KL terms file {file} does not hold the predictions' windows ({missing} missing, "
-                             f"{len(set(table.index) - set(ids))} foreign, {len(table) - table.index.nunique()} repeated)")
+                             f"{len(set(table.index) - set(ids))} foreign, "
+                             f"{len(table) - table.index.nunique()} repeated)")
     rows = table.loc[ids]
     values = rows[["kl_sum", "kl_uniform"]].to_numpy(dtype=np.float64)
     if not np.isfinite(values).all() or (rows["kl_count"].to_numpy() < 0).any():

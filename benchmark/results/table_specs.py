@@ -86,7 +86,8 @@ GATED_ROWS: tuple[Row, ...] = tuple(
 ) + (
     Row(key=_key("copilot_3d_st", "root", "rgb", False), labels=("COPILOT", "Root", "3D ST", "RGB", "no")),
     Row(key=_key("copilot_4d_stv_full", "all", "rgb", False), labels=("COPILOT", "All", "4D STV Full", "RGB", "no")),
-    Row(key=_key("copilot_4d_stv_full", "all", "depth", True), labels=("COPILOT", "All", "4D STV Full", "Depth", "yes")),
+    Row(key=_key("copilot_4d_stv_full", "all", "depth", True),
+        labels=("COPILOT", "All", "4D STV Full", "Depth", "yes")),
 )
 _BASE = ("Method", "Views", "Attention")
 _ABL = ("Views", "Modality", "Map")
@@ -98,7 +99,8 @@ def _resolutions(kind: str) -> tuple[str, ...]:
 
 TABLES: tuple[TableSpec, ...] = (
     TableSpec(name="headline", caption="Headline: every reference row, detection and localization",
-              label_headers=(*_BASE, "Modality", "Map"), rows=GATED_ROWS, metrics=("col_acc", "col_auroc", "f1@4", "kl"),
+              label_headers=(*_BASE, "Modality", "Map"), rows=GATED_ROWS,
+              metrics=("col_acc", "col_auroc", "f1@4", "kl"),
               paper=False, note="The numbers a reader looks at first, col AUROC (in %) included, which the paper's "
                                 "tables lack; Tables 1-2 and the supplement give every metric beside the paper's."),
     TableSpec(name="table1", caption="Table 1: comparison with baselines", label_headers=_BASE,
@@ -162,4 +164,5 @@ def other_models_spec(index: dict[tuple[RowKey, str], ResultRecord]) -> TableSpe
 def paper_reference() -> dict[tuple[str, str, str, str], float]:
     """(table, row key, split, metric) -> the paper's number, in the paper's units (%, KL raw)."""
     text = resources.files("benchmark.results").joinpath(PAPER_REFERENCE).read_text()
-    return {(r["table"], r["row"], r["split"], r["metric"]): float(r["value"]) for r in csv.DictReader(io.StringIO(text))}
+    return {(r["table"], r["row"], r["split"], r["metric"]): float(r["value"])
+            for r in csv.DictReader(io.StringIO(text))}

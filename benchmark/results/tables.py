@@ -75,7 +75,8 @@ def _paired_cell(record: ResultRecord | None, reference: ResultRecord | None, me
 
 def _prior_rows(index: dict[tuple[RowKey, str], ResultRecord]) -> tuple[Row, ...]:
     keys = sorted({k for k, _ in index if k.model == PRIOR_MODEL}, key=lambda k: k.text)
-    return tuple(Row(key=k, labels=(f"Prior ({k.views}, {k.modality})" if len(keys) > 1 else "Prior (floor)",)) for k in keys)
+    return tuple(Row(key=k, labels=(f"Prior ({k.views}, {k.modality})" if len(keys) > 1 else "Prior (floor)",))
+                 for k in keys)
 
 
 def _format(metric: str, value: float | None) -> str:
@@ -236,7 +237,8 @@ def _plot_rows(index: dict[tuple[RowKey, str], ResultRecord]) -> list[forest.Plo
         published = {}
         for split in SPLITS:
             for metric in forest.FOREST_METRICS:
-                hits = [paper[(t.name, key.text, split, metric)] for t in TABLES if (t.name, key.text, split, metric) in paper]
+                hits = [paper[(t.name, key.text, split, metric)] for t in TABLES
+                        if (t.name, key.text, split, metric) in paper]
                 if hits:
                     published[(split, metric)] = hits[0]
         rows.append(forest.PlotRow(label=plots.row_label(next(iter(results.values()))), key=key.text, results=results,
@@ -252,7 +254,8 @@ def _caption(stem: str) -> str:
         return f"Forest plot: {metric_info(metric).title} of every model row, both splits"
     title = SPLIT_TITLE[rest].lower()
     return {"paired": f"Paired differences against the paper's model ({REFERENCE_ROW}), {title}",
-            "pr": f"Precision-recall curves of col, {title}", "reliability": f"Reliability diagram of col, {title}"}[kind]
+            "pr": f"Precision-recall curves of col, {title}",
+            "reliability": f"Reliability diagram of col, {title}"}[kind]
 
 
 def _page_table(spec: TableSpec, lines: list[_Line], records: list[ResultRecord]) -> html.PageTable:
@@ -363,7 +366,8 @@ def build_tables(result_files: Sequence[Path], out_root: Path) -> list[Path]:
         other = other_models_spec(index)
         for spec in (*TABLES, *((other,) if other else ())):
             lines = _lines(spec, index)
-            for suffix, text in (("md", _markdown(spec, lines, unique)), ("tex", _latex(spec, lines)), ("csv", _csv(spec, index))):
+            for suffix, text in (("md", _markdown(spec, lines, unique)), ("tex", _latex(spec, lines)),
+                                 ("csv", _csv(spec, index))):
                 path = folder / f"{spec.name}.{suffix}"
                 atomic_write_bytes(path, text.encode())
                 written.append(path)

@@ -149,6 +149,7 @@ def body_mjcf() -> str:
     """
     out = []
     for i in range(len(PARTS)):
-        out.append(f'<body name="part{i}"><freejoint name="part{i}"/><geom name="part{i}" type="capsule" size="0.05 0.1" '
+        out.append(f'<body name="part{i}"><freejoint name="part{i}"/>'
+                   f'<geom name="part{i}" type="capsule" size="0.05 0.1" '
                    f'group="{BODY_GROUP}" contype="2" conaffinity="1" rgba="0.9 0.6 0.5 1"/></body>')
     return "".join(out)

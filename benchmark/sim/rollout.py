@@ -71,7 +71,8 @@ class SceneSim:
         if shape != self._body:     # bone lengths do not change with the pose, so any pose sizes them
             self._resize_body(radius, np.linalg.norm(b - a, axis=1) / 2)
             self._body = shape
-        self.data.qpos[self.part_qpos] = np.concatenate([(a + b) / 2, quat_z_to(b - a + np.array([0, 0, 1e-9]))], axis=1)
+        self.data.qpos[self.part_qpos] = np.concatenate([(a + b) / 2, quat_z_to(b - a + np.array([0, 0, 1e-9]))],
+                                                        axis=1)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_collision(self.model, self.data)
 

@@ -97,12 +97,16 @@ CATALOGUE: dict[str, Kind] = {
     "bed": Kind("low", lambda r: [_box("bed", _u(r, 1.4, 1.8), _u(r, 1.9, 2.1), _u(r, .45, .6))], against_wall=True),
     "table": Kind("mid", lambda r: _legged("table", _u(r, 1.2, 1.8), _u(r, .8, 1.0), _u(r, .72, .78))),
     "desk": Kind("mid", lambda r: _legged("desk", _u(r, 1.0, 1.5), _u(r, .6, .75), _u(r, .72, .78)), against_wall=True),
-    "counter": Kind("mid", lambda r: [_box("counter", _u(r, 1.2, 2.4), _u(r, .6, .7), _u(r, .88, .95))], against_wall=True),
+    "counter": Kind("mid", lambda r: [_box("counter", _u(r, 1.2, 2.4), _u(r, .6, .7), _u(r, .88, .95))],
+                    against_wall=True),
     "chair": Kind("mid", _chair),
     "sofa": Kind("mid", _sofa, against_wall=True),
-    "shelf": Kind("tall", lambda r: [_box("shelf", _u(r, .8, 1.2), _u(r, .3, .45), _u(r, 1.7, 2.1))], against_wall=True),
-    "wardrobe": Kind("tall", lambda r: [_box("wardrobe", _u(r, 1.0, 1.6), _u(r, .55, .65), _u(r, 1.9, 2.2))], against_wall=True),
-    "fridge": Kind("tall", lambda r: [_box("fridge", _u(r, .6, .8), _u(r, .6, .7), _u(r, 1.7, 1.9))], against_wall=True),
+    "shelf": Kind("tall", lambda r: [_box("shelf", _u(r, .8, 1.2), _u(r, .3, .45), _u(r, 1.7, 2.1))],
+                  against_wall=True),
+    "wardrobe": Kind("tall", lambda r: [_box("wardrobe", _u(r, 1.0, 1.6), _u(r, .55, .65), _u(r, 1.9, 2.2))],
+                     against_wall=True),
+    "fridge": Kind("tall", lambda r: [_box("fridge", _u(r, .6, .8), _u(r, .6, .7), _u(r, 1.7, 1.9))],
+                   against_wall=True),
     "hanging_lamp": Kind("overhead", _hanging_lamp),
     "wall_shelf": Kind("overhead", _wall_shelf, against_wall=True),
     "beam": Kind("overhead", lambda r: [_box("beam", 0.0, _u(r, .15, .3), _u(r, .15, .3), _u(r, 1.45, 1.9))]),
@@ -137,7 +141,8 @@ def _wall(axis: int, coord: float, a: float, b: float) -> FurnitureItem:
     """A wall along y (axis 0, at x = coord) or along x (axis 1, at y = coord) from a to b."""
     mid, half = (a + b) / 2, (b - a) / 2 + WALL_HALF_THICKNESS
     center = np.array([coord, mid, CEILING_M / 2] if axis == 0 else [mid, coord, CEILING_M / 2])
-    half_size = np.array([WALL_HALF_THICKNESS, half, CEILING_M / 2] if axis == 0 else [half, WALL_HALF_THICKNESS, CEILING_M / 2])
+    half_size = np.array([WALL_HALF_THICKNESS, half, CEILING_M / 2] if axis == 0
+                         else [half, WALL_HALF_THICKNESS, CEILING_M / 2])
     return FurnitureItem(kind="wall", center=center, half_size=half_size, yaw=0.0,
                          rgba=np.array([0.85, 0.82, 0.75, 1.0]))
 
@@ -163,7 +168,8 @@ def footprint(item: FurnitureItem) -> np.ndarray:
     return np.array([item.center[0] - hx, item.center[1] - hy, item.center[0] + hx, item.center[1] + hy])
 
 
-def _place(rng: np.random.Generator, kind: str, room: np.ndarray, taken: list[np.ndarray]) -> list[FurnitureItem] | None:
+def _place(rng: np.random.Generator, kind: str, room: np.ndarray,
+           taken: list[np.ndarray]) -> list[FurnitureItem] | None:
     """One instance of ``kind`` in ``room`` not overlapping ``taken`` footprints, or None."""
     entry = CATALOGUE[kind]
     parts = entry.make(rng)
@@ -244,11 +250,13 @@ def hand_placed_plan(scene_id: str, room: tuple[float, float, float, float], ite
     """One room (xmin, ymin, xmax, ymax) with the given items, closed by four walls unless ``walls=False``."""
     rect = np.array(room, float)
     x0, y0, x1, y1 = rect
-    enclosure = [_wall(0, x0, y0, y1), _wall(0, x1, y0, y1), _wall(1, y0, x0, x1), _wall(1, y1, x0, x1)] if walls else []
+    enclosure = ([_wall(0, x0, y0, y1), _wall(0, x1, y0, y1), _wall(1, y0, x0, x1), _wall(1, y1, x0, x1)]
+                 if walls else [])
     return make_plan(scene_id, [rect], enclosure + list(items))
 
 
-def random_plan(rng: np.random.Generator, scene_id: str, rooms: tuple[int, int], furniture: tuple[int, int]) -> ScenePlan:
+def random_plan(rng: np.random.Generator, scene_id: str, rooms: tuple[int, int],
+                furniture: tuple[int, int]) -> ScenePlan:
     """A procedural apartment: 1-4 rooms with doorways, then furniture until the count is reached."""
     n_rooms = int(rng.integers(rooms[0], rooms[1] + 1))
     room_rects, segments = _room_grid(rng, n_rooms)
@@ -314,7 +322,8 @@ def scene_mjcf(plan: ScenePlan, rng: np.random.Generator, body_xml: str, cameras
     (cx, cy), (x1, y1) = (lo + hi) / 2, hi - lo
     assets.append(_texture(rng, "floor", np.array([*rng.uniform(0.3, 0.8, 3), 1])))
     assets.append(_texture(rng, "ceiling", np.array([0.9, 0.9, 0.88, 1])))
-    geoms.append(f'<geom name="floor" type="plane" pos="{cx:.3f} {cy:.3f} 0" size="{x1 / 2 + 1:.3f} {y1 / 2 + 1:.3f} 0.1" '
+    geoms.append(f'<geom name="floor" type="plane" pos="{cx:.3f} {cy:.3f} 0" '
+                 f'size="{x1 / 2 + 1:.3f} {y1 / 2 + 1:.3f} 0.1" '
                  f'material="floor" contype="1" conaffinity="2"/>')
     geoms.append(f'<geom name="ceiling" type="box" pos="{cx:.3f} {cy:.3f} {CEILING_M + 0.05}" '
                  f'size="{x1 / 2 + 0.2:.3f} {y1 / 2 + 0.2:.3f} 0.05" material="ceiling" contype="1" conaffinity="2"/>')

@@ -151,7 +151,8 @@ def run_sequence(sim: SceneSim, config: SynthConfig, seq_id: str, shape: BodySha
         collision_joints=hit.joint_classes if hit else np.zeros(NUM_JOINTS, np.int8),
         contact_points=touched.astype(np.float32),
         trans=np.array(rollout.pelvis, np.float32),
-        root_orient=np.array([[0.0, 0.0, np.angle(np.exp(1j * y))] for y in rollout.yaw], np.float32),  # yaw in (-pi, pi]
+        # yaw in (-pi, pi]
+        root_orient=np.array([[0.0, 0.0, np.angle(np.exp(1j * y))] for y in rollout.yaw], np.float32),
         joints=np.array(rollout.joints, np.float32), body=shape.as_dict())
     for w, (start, col) in enumerate(windows(seq.num_steps, seq.collision_step) if render else ()):
         seq.windows.append(_window(rollout, config, w, start, col, seq.collision_joints, touched, timings))

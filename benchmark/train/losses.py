@@ -43,7 +43,8 @@ class LossWeights:
     joint_pos: float = 1.0
 
 
-def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor], weights: LossWeights = LossWeights()) -> LossTerms:
+def collision_loss(out: AdapterOutput, batch: dict[str, torch.Tensor],
+                   weights: LossWeights = LossWeights()) -> LossTerms:
     """The weighted sum of the terms; ``LossTerms`` holds the unweighted terms for logging."""
     col = batch["col"].float()
     col_term = F.binary_cross_entropy_with_logits(out.col_logit.float(), col)

@@ -61,7 +61,8 @@ class CollisionModule(L.LightningModule):
         terms = collision_loss(out, batch, self.loss_weights)
         if not torch.isfinite(terms.total):
             raise BenchmarkError(f"adapter {self.adapter_name!r}: {stage} loss became {terms.total.item()} "
-                                 f"(col {terms.col.item():.4g}, joint {terms.joint.item():.4g}); lower the learning rate")
+                                 f"(col {terms.col.item():.4g}, joint {terms.joint.item():.4g}); "
+                                 "lower the learning rate")
         logged = {"loss": terms.total, "col": terms.col, "joint": terms.joint, "map": terms.map}
         for name, value in logged.items():
             if value is not None:

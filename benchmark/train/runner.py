@@ -150,7 +150,8 @@ def train_or_reuse(spec: RunSpec, context: DataContext) -> tuple[torch.nn.Module
         state = read_resume_state(last)
         if not spec.resume:
             raise BenchmarkError(f"{paths.train_dir} holds an interrupted training (last checkpoint after epoch "
-                                 f"{state['epoch']}); pass resume=true to continue it or delete the folder to start over")
+                                 f"{state['epoch']}); pass resume=true to continue it "
+                                 "or delete the folder to start over")
         check_training_reusable(paths.train_dir, state["identity"], identity, what="interrupted training in")
         print(f"resuming the interrupted training in {paths.train_dir} after epoch {state['epoch']}")
         return _train(spec, context, identity, resume_from=last)
@@ -242,7 +243,8 @@ def _train(spec: RunSpec, context: DataContext, identity: Mapping[str, Any], *,
             devices=trainer_cfg["devices"], num_nodes=int(trainer_cfg["num_nodes"]), strategy=trainer_cfg["strategy"],
             precision=trainer_cfg["precision"], deterministic=bool(trainer_cfg["deterministic"]),
             log_every_n_steps=int(trainer_cfg["log_every_n_steps"]), callbacks=[checkpoint, latest, resume_state],
-            logger=make_logger(str(trainer_cfg.get("logger", "csv")), paths.train_dir), default_root_dir=paths.train_dir,
+            logger=make_logger(str(trainer_cfg.get("logger", "csv")), paths.train_dir),
+            default_root_dir=paths.train_dir,
             enable_model_summary=False, num_sanity_val_steps=0,
         )
         trainer.fit(module, train_loader, val_loader, ckpt_path=str(resume_from) if resume_from else None,

@@ -86,14 +86,16 @@ def test_sincos_position_init():
     expected_col = torch.cat([torch.sin(col * freqs), torch.cos(col * freqs)]).float()
     torch.testing.assert_close(token, torch.cat([expected_row, expected_col]))
     freqs_1d = 1.0 / 10000 ** (torch.arange(half, dtype=torch.float64) / half)
-    torch.testing.assert_close(model.pos_time[4].detach(), torch.cat([torch.sin(4 * freqs_1d), torch.cos(4 * freqs_1d)]).float())
+    torch.testing.assert_close(model.pos_time[4].detach(),
+                               torch.cat([torch.sin(4 * freqs_1d), torch.cos(4 * freqs_1d)]).float())
     assert model.pos_view.shape == (len(VIEWS), dim) and model.pos_space.requires_grad
 
 
 @pytest.mark.parametrize("name", ["copilot_4d_stv_full", "time2col"])
 def test_wrong_frames_shape(name):
     model = build_adapter(name, views="root", size="tiny", image_size=S)
-    with pytest.raises(BenchmarkError, match=rf"'{name}': frames have shape \[2, 6, 5, 3, 32, 32\], expected \[B, 1, 5, 3, 32, 32\]"):
+    with pytest.raises(BenchmarkError, match=rf"'{name}': frames have shape \[2, 6, 5, 3, 32, 32\], "
+                                             r"expected \[B, 1, 5, 3, 32, 32\]"):
         model(torch.zeros(2, 6, NUM_FRAMES, 3, S, S))
 
 

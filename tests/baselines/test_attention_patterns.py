@@ -17,7 +17,8 @@ ALL = set(itertools.product(range(V), range(T), range(N)))
 
 
 def reached(module: nn.Module, dim: int) -> set[tuple[int, ...]]:
-    """Input tokens (v, t, p) of batch 1 with non-zero gradient from output token PROBE; asserts batch 0 is untouched."""
+    """Input tokens (v, t, p) of batch 1 with non-zero gradient from output token PROBE; asserts batch 0 is
+    untouched."""
     torch.manual_seed(0)
     module = module.double()
     x = torch.randn(B, V, T, N, dim, dtype=torch.float64, requires_grad=True)

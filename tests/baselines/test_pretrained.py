@@ -57,7 +57,8 @@ def timesformer_state(*, dim: int = DIM, depth: int = 3, grid: int = 4, frames: 
 def save_pyth(path: Path, sd: dict) -> Path:
     """The release's ``.pyth`` layout: a PySlowFast checkpoint whose ``model_state`` names carry ``model.``."""
     torch.save({"epoch": 15, "model_state": {f"model.{k}": v for k, v in sd.items()},
-                "optimizer_state": {"state": {}, "param_groups": []}, "cfg": "TIMESFORMER:\n  ATTENTION_TYPE: ..."}, path)
+                "optimizer_state": {"state": {}, "param_groups": []},
+                "cfg": "TIMESFORMER:\n  ATTENTION_TYPE: ..."}, path)
     return path
 
 
@@ -169,7 +170,8 @@ def test_joint_space_time_on_one_view_is_the_joint_vit(pyth):
     with torch.no_grad():
         adapter(frames)
         time = sd["time_embed"][0, [0, 1, 3, 4, 6]]
-        ref = torch.cat([patch_tokens(frames[:, 0, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1) + adapter.pos_view[0]
+        ref = (torch.cat([patch_tokens(frames[:, 0, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1)
+               + adapter.pos_view[0])
         for i in range(2):
             ref = vit_block(ref, sd, i)
     close(seen[0][:, 0].flatten(1, 2), ln(ref, sd, "norm"))
@@ -187,7 +189,8 @@ def test_divided_on_one_view_is_timesformer_without_cls(pyth):
     with torch.no_grad():
         adapter(frames)
         time = sd["time_embed"][0, [0, 1, 3, 4, 6]]
-        ref = torch.stack([patch_tokens(frames[:, 0, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1) + adapter.pos_view[0]
+        ref = (torch.stack([patch_tokens(frames[:, 0, t], sd) + time[t] for t in range(NUM_FRAMES)], dim=1)
+               + adapter.pos_view[0])
         for i in range(2):
             ref = divided_block(ref, sd, i)
     close(seen[0][:, 0], ln(ref, sd, "norm"))
@@ -209,7 +212,8 @@ def test_views_axis_and_new_parts_keep_their_own_initialisation(pyth):
     # The first 2 of the file's 3 blocks; the third, the cls token, the classifier and the unused
     # temporal attention are reported, with the file's own names.
     assert "model.cls_token" in report.unused and "model.head.weight" in report.unused
-    assert {n for n in report.unused if n.startswith("model.blocks.2.")} == {f"model.{k}" for k in timesformer_state() if k.startswith("blocks.2.")}
+    assert ({n for n in report.unused if n.startswith("model.blocks.2.")}
+            == {f"model.{k}" for k in timesformer_state() if k.startswith("blocks.2.")})
     assert "model.blocks.0.temporal_fc.weight" in report.unused
     assert "loaded 30 tensors" in report.summary() and "model.blocks.* x36" in report.summary()
     out = adapter(torch.rand(2, 6, NUM_FRAMES, 3, 32, 32))                     # six views still run
@@ -285,7 +289,8 @@ def vgg_state(layout: list, *, batch_norm: bool = True) -> dict:
         if v == "M":
             index += 1
             continue
-        sd[f"features.{index}.weight"], sd[f"features.{index}.bias"] = torch.randn(v, channels, 3, 3) * 0.3, torch.randn(v) * 0.1
+        sd[f"features.{index}.weight"], sd[f"features.{index}.bias"] = (torch.randn(v, channels, 3, 3) * 0.3,
+                                                                        torch.randn(v) * 0.1)
         if batch_norm:
             bn = f"features.{index + 1}"
             sd[f"{bn}.weight"], sd[f"{bn}.bias"] = 1 + torch.randn(v) * 0.1, torch.randn(v) * 0.1
@@ -387,7 +392,8 @@ def test_unreadable_files_are_refused(tmp_path, pyth):
     with pytest.raises(BenchmarkError, match=r"cannot read init file .*junk.pyth: not a PyTorch checkpoint"):
         adapter.load_init(tmp_path / "junk.pyth")
     torch.save({"model_state": {"model.x": torch.zeros(1)}, "cfg": Opaque()}, tmp_path / "opaque.pyth")
-    with pytest.raises(BenchmarkError, match=r"opaque.pyth holds objects other than tensors \(.*Opaque\).*re-save only its weights"):
+    with pytest.raises(BenchmarkError, match=r"opaque.pyth holds objects other than tensors \(.*Opaque\)"
+                                             r".*re-save only its weights"):
         adapter.load_init(tmp_path / "opaque.pyth")
     (tmp_path / "empty.pyth").write_bytes(b"")
     with pytest.raises(BenchmarkError, match=r"cannot read init file .*empty.pyth: EOFError"):
@@ -397,7 +403,8 @@ def test_unreadable_files_are_refused(tmp_path, pyth):
         adapter.load_init(tmp_path / "list.pyth")
     torch.save(vgg_state(VGG13), tmp_path / "vgg.pth")
     with pytest.raises(BenchmarkError, match=r"vgg.pth does not fit copilot_3d_st: it is not a TimeSformer checkpoint "
-                                             r"\(no model.patch_embed.proj.weight; its first tensors: features.0.weight"):
+                                             r"\(no model.patch_embed.proj.weight; "
+                                             r"its first tensors: features.0.weight"):
         adapter.load_init(tmp_path / "vgg.pth")
     with pytest.raises(BenchmarkError, match=r"ts.pyth does not fit time2col: it is not a torchvision VGG state dict "
                                              r"\(no model.features.0.weight"):
@@ -409,10 +416,13 @@ def test_unreadable_files_are_refused(tmp_path, pyth):
 
 
 @pytest.mark.parametrize(("options", "message"), [
-    ({"dim": 32, "heads": 2}, r"model.patch_embed.proj.weight has shape \[16, 3, 8, 8\] where patch_embed.weight needs \[32, 3, 8, 8\]"),
-    ({"mlp_ratio": 4.0}, r"model.blocks.0.mlp.fc1.weight has shape \[32, 16\] where blocks.0.mlp.0.weight needs \[64, 16\]"),
+    ({"dim": 32, "heads": 2},
+     r"model.patch_embed.proj.weight has shape \[16, 3, 8, 8\] where patch_embed.weight needs \[32, 3, 8, 8\]"),
+    ({"mlp_ratio": 4.0},
+     r"model.blocks.0.mlp.fc1.weight has shape \[32, 16\] where blocks.0.mlp.0.weight needs \[64, 16\]"),
     ({"depth": 4}, r"it has 3 blocks, the adapter needs 4"),
-    ({"patch": 16}, r"model.patch_embed.proj.weight has shape \[16, 3, 8, 8\] where patch_embed.weight needs \[16, 3, 16, 16\]"),
+    ({"patch": 16},
+     r"model.patch_embed.proj.weight has shape \[16, 3, 8, 8\] where patch_embed.weight needs \[16, 3, 16, 16\]"),
 ])
 def test_shapes_that_do_not_fit_are_refused_and_change_nothing(pyth, options, message):
     adapter = tiny("copilot_4d_stv_div", **options)
@@ -426,10 +436,12 @@ def test_shapes_that_do_not_fit_are_refused_and_change_nothing(pyth, options, me
 
 def test_malformed_tensors_are_refused(tmp_path):
     cases = {
-        "pos_embed": (torch.zeros(1, 16, DIM), r"model.pos_embed has shape \[1, 16, 16\], expected \[1, 1 \+ g\*g, dim\]"),
+        "pos_embed": (torch.zeros(1, 16, DIM),
+                      r"model.pos_embed has shape \[1, 16, 16\], expected \[1, 1 \+ g\*g, dim\]"),
         "time_embed": (torch.zeros(8, DIM), r"model.time_embed has shape \[8, 16\], expected \[1, frames, dim\]"),
         "patch_embed.proj.weight": (torch.zeros(DIM, 1, 8, 8),
-                                    r"model.patch_embed.proj.weight has shape \[16, 1, 8, 8\], expected \[out, 3, kh, kw\]"),
+                                    r"model.patch_embed.proj.weight has shape \[16, 1, 8, 8\], "
+                                    r"expected \[out, 3, kh, kw\]"),
     }
     for key, (value, message) in cases.items():
         sd = timesformer_state()
@@ -553,5 +565,6 @@ def test_a_tier_starts_from_the_backbone_it_ships(tmp_path):
     assert tier_variant(joint, "synth_small") == joint and tier_variant(joint, "synth_tiny") == joint
     assert tier_variant(joint, None) == joint
     shipped = OmegaConf.create({"name": "cpu", "pretrained": "shipped"})
-    init = resolve_init(model_cfg("copilot_4d_stv_full", size="cpu"), shipped, pretrained_dir=tmp_path, tier="synth_scenes")
+    init = resolve_init(model_cfg("copilot_4d_stv_full", size="cpu"), shipped, pretrained_dir=tmp_path,
+                        tier="synth_scenes")
     assert init is not None and init.path.name == own.name and init.shipped

@@ -72,7 +72,8 @@ def fake_simulate(config: FakeConfig, scene_index: int) -> SceneResult:
             cj[rng.choice(NUM_JOINTS, size=int(rng.integers(1, 3)), replace=False)] = 1
             touched = rng.normal([3.0, 1.5, 0.5], 0.3, (12, 3))
         trans = np.cumsum(rng.normal(0.02, 0.01, (steps, 3)), axis=0) + [1.0, 1.0, 0.9]
-        wins = [_window(rng, config, k, start, col, cj, touched) for k, (start, col) in enumerate(windows(steps, cstep))]
+        wins = [_window(rng, config, k, start, col, cj, touched)
+                for k, (start, col) in enumerate(windows(steps, cstep))]
         sequences.append(SequenceRecord(
             scene_id=scene_id, sequence_id=f"{scene_id}_seq_{j:03d}", num_steps=steps, collision_step=cstep,
             collision_joints=cj, contact_points=touched, trans=trans, root_orient=np.zeros((steps, 3)),

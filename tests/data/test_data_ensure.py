@@ -24,7 +24,8 @@ def test_generates_then_validates(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     open_dataset(out, verify=True)
     monkeypatch.setattr(generate, "load_tier_config", lambda name: {"generator": {**GEN, "seed": 4}})
     with pytest.raises(BenchmarkError, match=r"different generator config than this command's data.generator "
-                                             r"\(benchmark/conf/data/synth_micro.yaml and overrides\) \(differs in seed\)"):
+                                             r"\(benchmark/conf/data/synth_micro.yaml and overrides\) "
+                                             r"\(differs in seed\)"):
         generate.ensure_dataset("synth_micro", tmp_path, workers=1)
     # The composed config of a command wins over the YAML: the same seed-4 change, passed in.
     monkeypatch.setattr(generate, "load_tier_config", lambda name: pytest.fail("the YAML must not be re-read"))

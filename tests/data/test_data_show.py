@@ -73,4 +73,5 @@ def test_unknown_sample(fake_dataset: Dataset, tmp_path: Path) -> None:
 
 
 def test_height_classes() -> None:
-    assert [height_class(0.2, 0.2), height_class(0.5, 0.5), height_class(1.0, 1.0), height_class(1.9, 0.1)] == [0, 1, 2, 3]
+    assert [height_class(0.2, 0.2), height_class(0.5, 0.5), height_class(1.0, 1.0),
+            height_class(1.9, 0.1)] == [0, 1, 2, 3]

@@ -136,7 +136,8 @@ def test_a_split_under_its_older_name_is_still_read(fake_split: Split, tmp_path:
     current = tmp_path / f"synth_old.sim{SIM_VERSION}.v1.json"
     current.write_bytes(fake_split.path.read_bytes())
     assert load_split("synth_old").path == current
-    with pytest.raises(BenchmarkError, match=r"unknown split tier 'synth_ol'\. Did you mean 'synth_old'\? Valid: synth_old$"):
+    with pytest.raises(BenchmarkError, match=r"unknown split tier 'synth_ol'\. "
+                                             r"Did you mean 'synth_old'\? Valid: synth_old$"):
         load_split("synth_ol")
 
 

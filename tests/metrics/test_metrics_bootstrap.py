@@ -48,7 +48,8 @@ def test_weights_are_multinomial_counts_per_sequence() -> None:
 def test_windows_of_a_sequence_move_together() -> None:
     """Sequence A: one right window; B: three wrong windows. A resample holds (A,A), (A,B) or (B,B):
     accuracy 1, 1/4 or 0 — never a window-level mixture such as 1/2 or 2/3."""
-    labels = WindowLabels(col=np.ones(4, dtype=int), joint=np.zeros((4, 10), dtype=int), sequence=np.array(["A", "B", "B", "B"]))
+    labels = WindowLabels(col=np.ones(4, dtype=int), joint=np.zeros((4, 10), dtype=int),
+                          sequence=np.array(["A", "B", "B", "B"]))
     preds = WindowPredictions(col_prob=np.array([0.9, 0.1, 0.1, 0.1]), joint_prob=np.zeros((4, 10)))
     reps = bootstrap_replicates(labels, preds, n_boot=200, seed=0)["col_acc"]
     assert set(np.round(reps, 12)) == {0.0, 0.25, 1.0}
@@ -82,7 +83,8 @@ def test_replicates_equal_sklearn_on_the_resampled_windows(distinct: bool) -> No
         truth = group_any(labels.joint[rows][pos].astype(bool), 6)
         guess = group_any(preds.joint_prob[rows][pos] >= 0.5, 6)
         assert reps["f1@6"][b] == pytest.approx(f1_score(truth, guess, average="samples", zero_division=0), abs=1e-6)
-        assert reps["f1@6_macro"][b] == pytest.approx(f1_score(truth, guess, average="macro", zero_division=0), abs=1e-6)
+        assert reps["f1@6_macro"][b] == pytest.approx(f1_score(truth, guess, average="macro", zero_division=0),
+                                                      abs=1e-6)
 
 
 def test_undefined_replicates_are_dropped() -> None:
@@ -137,7 +139,8 @@ def test_paired_bootstrap_of_several_metrics_equals_one_at_a_time() -> None:
     assert list(together) == names
     for name in names:
         assert together[name] == paired_bootstrap(labels, preds, other, metrics=[name], n_boot=70, seed=3)[name]
-    assert paired_bootstrap(labels, preds, other, metrics="col_acc", n_boot=70, seed=3) == {"col_acc": together["col_acc"]}
+    assert (paired_bootstrap(labels, preds, other, metrics="col_acc", n_boot=70, seed=3)
+            == {"col_acc": together["col_acc"]})
 
 
 def test_scene_bootstrap_draws_whole_scenes_then_sequences_within_them() -> None:

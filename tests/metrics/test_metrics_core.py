@@ -143,7 +143,8 @@ def test_kl_terms_hand_computed() -> None:
 def test_kl_absent_without_valid_maps_and_shape_errors() -> None:
     labels, preds = tiny()
     empty = KLTerms(sum=np.zeros(4), count=np.zeros(4, dtype=np.int64), uniform=np.zeros(4))
-    scores = evaluate(labels, WindowPredictions(col_prob=preds.col_prob, joint_prob=preds.joint_prob, kl=empty), n_boot=0)
+    scores = evaluate(labels, WindowPredictions(col_prob=preds.col_prob, joint_prob=preds.joint_prob, kl=empty),
+                      n_boot=0)
     assert scores.metrics["kl"] is None and scores.metrics["gated_kl"] is None
     with pytest.raises(BenchmarkError, match=r"\[N, V, T, H, W\]"):
         kl_terms(np.zeros((1, 1, 1, 2, 2)), np.zeros((1, 1, 1, 2, 3)), np.ones((1, 1, 1)))
@@ -155,7 +156,8 @@ def test_kl_absent_without_valid_maps_and_shape_errors() -> None:
         KLTerms(sum=np.zeros(2), count=np.zeros(2), uniform=np.zeros(3))
     with pytest.raises(BenchmarkError, match="KL terms cover 1 windows"):
         evaluate(labels, WindowPredictions(col_prob=preds.col_prob, joint_prob=preds.joint_prob,
-                                           kl=KLTerms(sum=empty.sum[:1], count=empty.count[:1], uniform=empty.uniform[:1])))
+                                           kl=KLTerms(sum=empty.sum[:1], count=empty.count[:1],
+                                                      uniform=empty.uniform[:1])))
 
 
 def test_all_negative_split_leaves_positive_metrics_absent() -> None:
@@ -194,7 +196,8 @@ def random_case(n: int, seed: int, *, distinct: bool = False) -> tuple[WindowLab
     col_prob = raw if distinct else raw.round(2)
     joint_prob = np.clip(0.3 * joint + 0.7 * rng.random((n, 10)), 0, 1)
     sequence = np.repeat(np.arange(n), rng.integers(1, 5, size=n))[:n].astype(str)
-    return WindowLabels(col=col, joint=joint, sequence=sequence), WindowPredictions(col_prob=col_prob, joint_prob=joint_prob)
+    return (WindowLabels(col=col, joint=joint, sequence=sequence),
+            WindowPredictions(col_prob=col_prob, joint_prob=joint_prob))
 
 
 def test_point_estimates_match_sklearn() -> None:
@@ -261,7 +264,9 @@ def test_gated_kl_between_never_and_always_firing() -> None:
 def test_ap_from_the_stored_curve_is_sklearns_bit_for_bit(seed: int) -> None:
     """AP comes from the one PR curve evaluate also stores; it must equal sklearn's exactly (ties too)."""
     labels, preds = random_case(50 + 150 * seed, seed=seed, distinct=seed % 2 == 1)
-    assert evaluate(labels, preds, n_boot=0).metrics["col_ap"].value == average_precision_score(labels.col, preds.col_prob)
-    every = WindowLabels(col=np.ones(5, dtype=int), joint=np.zeros((5, 10), dtype=int), sequence=np.array(list("aabbc")))
+    assert (evaluate(labels, preds, n_boot=0).metrics["col_ap"].value
+            == average_precision_score(labels.col, preds.col_prob))
+    every = WindowLabels(col=np.ones(5, dtype=int), joint=np.zeros((5, 10), dtype=int),
+                         sequence=np.array(list("aabbc")))
     flat = WindowPredictions(col_prob=np.full(5, 0.3), joint_prob=np.zeros((5, 10)))
     assert evaluate(every, flat, n_boot=0).metrics["col_ap"].value == average_precision_score(every.col, flat.col_prob)

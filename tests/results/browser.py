@@ -117,7 +117,8 @@ class Browser:
     def click(self, selector: str) -> None:
         """A real mouse click (press and release) at the centre of the element, scrolled into view."""
         box = self.evaluate(
-            f"(function () {{ var e = document.querySelector({json.dumps(selector)}); e.scrollIntoView({{block: 'center'}});"
+            f"(function () {{ var e = document.querySelector({json.dumps(selector)});"
+            " e.scrollIntoView({block: 'center'});"
             " var r = e.getBoundingClientRect(); return [r.x + r.width / 2, r.y + r.height / 2]; })()"
         )
         for kind in ("mousePressed", "mouseReleased"):

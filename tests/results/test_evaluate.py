@@ -123,8 +123,10 @@ def test_score_and_compare_follow_the_predictions_dataset(capsys, tiny_data_root
 
 def test_score_never_generates_a_dataset(capsys, tmp_path: Path) -> None:
     shipped = SHIPPED / "copilot_3d_st-root-rgb-map__unseen_scenes.predictions.parquet"
-    cli_fails(capsys, ["score", str(shipped), "data=synth_small", "split=unseen_scenes", f"paths.data={tmp_path / 'data'}"],
-              f"dataset folder not found: {tmp_path / 'data' / 'synth_small'}", "copilot-bench generate data=synth_small")
+    cli_fails(capsys, ["score", str(shipped), "data=synth_small", "split=unseen_scenes",
+                       f"paths.data={tmp_path / 'data'}"],
+              f"dataset folder not found: {tmp_path / 'data' / 'synth_small'}",
+              "copilot-bench generate data=synth_small")
     assert not (tmp_path / "data").exists()
 
 
@@ -161,7 +163,8 @@ def test_views_the_dataset_lacks_are_refused(tiny_data_root: Path) -> None:
     adapter, ckpt = load_model(ROOT_3D_ST)
     dataset = open_dataset(tiny_data_root / "synth_tiny")
     fewer = dataclasses.replace(dataset, meta={**dataset.meta, "views": ["head"]})
-    with pytest.raises(BenchmarkError, match=r"reads view\(s\) pelvis, which dataset 'synth_tiny' lacks \(it has head\)"):
+    with pytest.raises(BenchmarkError, match=r"reads view\(s\) pelvis, which dataset 'synth_tiny' lacks "
+                                             r"\(it has head\)"):
         check_fits(dict(ckpt["model"]), int(ckpt["image_size"]), adapter, fewer, ROOT_3D_ST)
 
 

@@ -228,7 +228,8 @@ def test_figure_errors(fake, tmp_path):
     with pytest.raises(BenchmarkError, match="no predicted maps \\(map=false\\) and its adapter 'time2col' has no "
                                              "attention_stages method for attention rollout"):
         make_figures(cnn, tmp_path / "x", dataset=dataset, split=split)
-    with pytest.raises(BenchmarkError, match="^attention run .*: its adapter 'time2col' has no attention_stages method"):
+    with pytest.raises(BenchmarkError, match="^attention run .*: its adapter 'time2col' has no "
+                                             "attention_stages method"):
         make_figures(root, tmp_path / "x", dataset=dataset, split=split, attention_run=cnn)
     with pytest.raises(BenchmarkError, match="samples must be a whole number >= 1, got 0"):
         make_figures(six, tmp_path / "x", dataset=dataset, split=split, samples=0)

@@ -62,7 +62,8 @@ def test_tables_draw_paired_differences_from_stored_replicates(tmp_path: Path) -
     page = (tmp_path / "out" / "index.html").read_text()
     assert 'src="synth-tiny/cpu/paired_unseen_motions.png"' in page and "No paired-difference picture" not in page
     again = build_tables(_runs_with_replicates(tmp_path / "runs2"), tmp_path / "out2")
-    assert [p.read_bytes() for p in again if p.suffix == ".png"] == [p.read_bytes() for p in written if p.suffix == ".png"]
+    assert ([p.read_bytes() for p in again if p.suffix == ".png"]
+            == [p.read_bytes() for p in written if p.suffix == ".png"])
 
 
 def test_no_paired_picture_without_the_reference_or_replicates(tmp_path: Path) -> None:

@@ -61,7 +61,8 @@ def test_page_is_self_contained_and_every_link_resolves(rebuilt: tuple[Path, lis
             assert f'id="{prefix}-{name}-table"' in page
     assert page.count('<table class="sortable"') == len(boards) * (len(TABLES) + 1)   # every table, and the claims
     first = json.loads(collect_results([board])[0].read_text())
-    for value in (*(first["data"][k] for k in ("dataset_hash", "labels_hash", "frames_hash")), first["split"]["sha256"]):
+    for value in (*(first["data"][k] for k in ("dataset_hash", "labels_hash", "frames_hash")),
+                  first["split"]["sha256"]):
         assert value in page, value
     assert "<pre># The default protocol" in page and "max_epochs: 12" in page
 

@@ -77,7 +77,8 @@ def test_paired_difference_is_compares_paired_bootstrap() -> None:
     """Two results scored separately, paired from their files, against `compare` on the predictions."""
     a_pred, b_pred = _predictions(0, 0.45), _predictions(1, 0.3)
     a, b = _record(a_pred, kl=_kl(0)), _record(b_pred, kl=_kl(1), model="copilot_3d_st")
-    reference = paired_bootstrap(_labels(), a_pred, b_pred, metrics=PAIRED_METRICS, kl_a=_kl(0), kl_b=_kl(1), n_boot=200)
+    reference = paired_bootstrap(_labels(), a_pred, b_pred, metrics=PAIRED_METRICS, kl_a=_kl(0), kl_b=_kl(1),
+                                 n_boot=200)
     for metric in PAIRED_METRICS:
         d = paired_difference(a, b, metric)
         want = reference[metric]
@@ -115,7 +116,8 @@ def _with_bootstrap(bootstrap: object) -> ResultRecord:
 
 def _entry(**changes: object) -> dict:
     values = base64.b64encode(np.zeros(3, dtype="<f4").tobytes()).decode()
-    return {"encoding": "float32-le-base64", "n_boot": 3, "seed": 0, "sequences": 30, "metrics": {"col_acc": values}} | changes
+    return {"encoding": "float32-le-base64", "n_boot": 3, "seed": 0, "sequences": 30,
+            "metrics": {"col_acc": values}} | changes
 
 
 @pytest.mark.parametrize(
@@ -123,7 +125,8 @@ def _entry(**changes: object) -> dict:
     [
         ([1, 2], "r.json: curves.bootstrap must hold encoding, metrics, n_boot, seed, sequences; got list"),
         ({"n_boot": 3}, "curves.bootstrap must hold .*; got \\['n_boot'\\]"),
-        (_entry(encoding="json"), "curves.bootstrap.encoding 'json' is not supported; this copilot-bench reads 'float32-le-base64'"),
+        (_entry(encoding="json"),
+         "curves.bootstrap.encoding 'json' is not supported; this copilot-bench reads 'float32-le-base64'"),
         (_entry(n_boot=-1), "curves.bootstrap.n_boot must be a non-negative integer, got -1"),
         (_entry(seed="0"), "curves.bootstrap.seed must be a non-negative integer, got '0'"),
         (_entry(metrics=[]), "curves.bootstrap.metrics must be an object"),

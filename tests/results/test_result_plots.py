@@ -15,7 +15,8 @@ def test_writes_pngs_per_split(tmp_path: Path) -> None:
     ]
     paths = write_plots(records, tmp_path)
     assert [p.name for p in paths] == [
-        "pr_unseen_motions.png", "reliability_unseen_motions.png", "pr_unseen_scenes.png", "reliability_unseen_scenes.png",
+        "pr_unseen_motions.png", "reliability_unseen_motions.png",
+        "pr_unseen_scenes.png", "reliability_unseen_scenes.png",
     ]
     assert all(p.read_bytes().startswith(b"\x89PNG") for p in paths)
 

@@ -19,7 +19,8 @@ def test_round_trip(tmp_path: Path) -> None:
     path = write_result(record, tmp_path / "result.json")
     again = load_result(path)
     assert again == record and again.source == str(path)
-    assert json.loads(path.read_text()) == {**result_dict(), "training": {}, "artifacts": {}, "settings": {}, "decision": {}}
+    assert json.loads(path.read_text()) == {**result_dict(), "training": {}, "artifacts": {}, "settings": {},
+                                            "decision": {}}
     assert path.read_text() == again.to_json()
 
 
@@ -30,7 +31,8 @@ def test_listed_views_and_null_metric() -> None:
 
 
 def test_unknown_version_names_both_versions() -> None:
-    with pytest.raises(BenchmarkError, match="r.json: schema_version 2 is not supported; this copilot-bench reads version 1"):
+    with pytest.raises(BenchmarkError, match="r.json: schema_version 2 is not supported; "
+                                             "this copilot-bench reads version 1"):
         validate_result({**result_dict(), "schema_version": 2}, source="r.json")
 
 
@@ -62,13 +64,15 @@ def _broken(path: str, value: object = None, *, delete: bool = False) -> dict:
         (_broken("metrics.f1@4.value", 57.1), "field 'metrics.f1@4.value' is 57.1; must lie in \\[0, 1.0\\]"),
         (_broken("metrics.f1@44", None), "field 'metrics.f1@44': unknown metric 'f1@44'"),
         (_broken("metrics.gated_f1@4.value", 1.5), "field 'metrics.gated_f1@4.value' is 1.5; must lie in \\[0, 1.0\\]"),
-        (_broken("metrics.gated_kl", {"value": -0.1}), "field 'metrics.gated_kl.value' is -0.1; must lie in \\[0, inf\\]"),
+        (_broken("metrics.gated_kl", {"value": -0.1}),
+         "field 'metrics.gated_kl.value' is -0.1; must lie in \\[0, inf\\]"),
         (_broken("status", "running"), "field 'status' is 'running'; valid: complete"),
         (_broken("split.name", "val"), "field 'split.name' is 'val'; valid: unseen_motions, unseen_scenes"),
         (_broken("model.modality", "ir"), "field 'model.modality' is 'ir'; valid: rgb, depth"),
         (_broken("model.views", "some"), "field 'model.views' is 'some'; valid: root, all"),
         (_broken("model.views", ["pelvis", "tail"]), "lists unknown view\\(s\\) \\['tail'\\]; valid: pelvis, head"),
-        (_broken("model.views", [1]), "field 'model.views' must be a string or a list \\(a string each\\), got \\[1\\]"),
+        (_broken("model.views", [1]),
+         "field 'model.views' must be a string or a list \\(a string each\\), got \\[1\\]"),
         (_broken("model.views", []), "lists unknown view\\(s\\) \\(empty\\)"),
         (_broken("created", "yesterday"), "field 'created' is 'yesterday', not an ISO 8601 time"),
     ],

@@ -57,14 +57,18 @@ def _with(column: str, values: list) -> pd.DataFrame:
 @pytest.mark.parametrize(
     ("preds", "pattern"),
     [
-        (predictions().drop(columns="joint_prob"), "predictions lack column\\(s\\) joint_prob; required: sample_id, col_prob, joint_prob"),
+        (predictions().drop(columns="joint_prob"),
+         "predictions lack column\\(s\\) joint_prob; required: sample_id, col_prob, joint_prob"),
         (predictions().iloc[:3], "predictions miss 1 of 4 labelled window\\(s\\): 'w0'"),
-        (pd.concat([predictions(), predictions().iloc[:1].assign(sample_id="zz")]), "1 sample_id\\(s\\) not in the labels: 'zz'"),
+        (pd.concat([predictions(), predictions().iloc[:1].assign(sample_id="zz")]),
+         "1 sample_id\\(s\\) not in the labels: 'zz'"),
         (pd.concat([predictions(), predictions().iloc[:1]]), "predictions have 1 duplicate sample_id\\(s\\): 'w3'"),
-        (_with("joint_prob", [[0.1] * 9] + [[0.1] * 10] * 3), "joint_prob must hold 10 values per row; 1 row\\(s\\) do not \\(lengths \\[9\\]\\): 'w3'"),
+        (_with("joint_prob", [[0.1] * 9] + [[0.1] * 10] * 3),
+         "joint_prob must hold 10 values per row; 1 row\\(s\\) do not \\(lengths \\[9\\]\\): 'w3'"),
         (_with("joint_prob", [["a"] * 10] * 4), "joint_prob holds non-numeric values"),
         (_with("col_prob", [np.nan, 0.1, np.inf, 0.2]), "col_prob has NaN/inf in 2 row\\(s\\): 'w3', 'w1'"),
-        (_with("col_prob", [1.5, 0.1, 0.1, -0.2]), "col_prob must lie in \\[0, 1\\]; 2 row\\(s\\) do not \\(min -0.2, max 1.5\\)"),
+        (_with("col_prob", [1.5, 0.1, 0.1, -0.2]),
+         "col_prob must lie in \\[0, 1\\]; 2 row\\(s\\) do not \\(min -0.2, max 1.5\\)"),
         (_with("col_prob", ["x", "y", "z", "w"]), "col_prob must be numeric"),
         (_with("joint_prob", [[2.0] * 10] + [[0.1] * 10] * 3), "joint_prob must lie in \\[0, 1\\]"),
     ],
@@ -89,7 +93,8 @@ def test_label_errors() -> None:
 
 
 def test_many_examples_are_abbreviated() -> None:
-    with pytest.raises(BenchmarkError, match="predictions miss 4 of 4 labelled window\\(s\\): 'w0', 'w1', 'w2' \\(\\+1 more\\)"):
+    with pytest.raises(BenchmarkError, match="predictions miss 4 of 4 labelled window\\(s\\): "
+                                             "'w0', 'w1', 'w2' \\(\\+1 more\\)"):
         validate_predictions(predictions().assign(sample_id=list("abcd")).iloc[:0], labels())
 
 
@@ -98,8 +103,10 @@ def test_many_examples_are_abbreviated() -> None:
     [
         (maps(3), "maps have shape \\(3, 1, 2, 2, 2\\); expected \\(4, 1, 2, 2, 2\\)"),
         (np.full((4, 1, 2, 2, 3), 1 / 12), "maps have shape \\(4, 1, 2, 2, 3\\); expected \\(4, 1, 2, 2, 2\\)"),
-        (np.where(np.arange(4)[:, None, None, None, None] == 1, np.nan, maps()), "maps have NaN/inf for 1 window\\(s\\): 'w2'"),
-        (maps() * np.array([1, 1, 1, -1])[:, None, None, None, None], "maps have negative values for 1 window\\(s\\): 'w0'"),
+        (np.where(np.arange(4)[:, None, None, None, None] == 1, np.nan, maps()),
+         "maps have NaN/inf for 1 window\\(s\\): 'w2'"),
+        (maps() * np.array([1, 1, 1, -1])[:, None, None, None, None],
+         "maps have negative values for 1 window\\(s\\): 'w0'"),
         (maps() * 2, "every map must sum to 1 \\(±0.01\\); 4 window\\(s\\) do not \\(e.g. sum 2\\)"),
     ],
 )
@@ -157,7 +164,8 @@ def test_predictions_file_errors(tmp_path: Path) -> None:
 
 def test_full_map_shape_is_accepted_and_bad_map_shape_is_an_error() -> None:
     assert len(validate_predictions(predictions(), labels(), maps=maps(), map_shape=(4, 1, 2, 2, 2))) == 4
-    with pytest.raises(BenchmarkError, match="map_shape must be \\(V, T, H, W\\) or \\(N, V, T, H, W\\), got \\(2, 2\\)"):
+    with pytest.raises(BenchmarkError, match="map_shape must be \\(V, T, H, W\\) or \\(N, V, T, H, W\\), "
+                                             "got \\(2, 2\\)"):
         validate_predictions(predictions(), labels(), maps=maps(), map_shape=(2, 2))
 
 
@@ -174,5 +182,6 @@ def test_paired_bootstrap_on_frames() -> None:
 
 def test_scalar_joint_prob_cell_is_a_length_error() -> None:
     bad = _with("joint_prob", [0.5, [0.1] * 10, [0.1] * 10, [0.1] * 10])
-    with pytest.raises(BenchmarkError, match="joint_prob must hold 10 values per row; 1 row\\(s\\) do not \\(lengths \\[-1\\]\\): 'w3'"):
+    with pytest.raises(BenchmarkError, match="joint_prob must hold 10 values per row; "
+                                             "1 row\\(s\\) do not \\(lengths \\[-1\\]\\): 'w3'"):
         validate_predictions(bad, labels())

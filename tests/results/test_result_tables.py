@@ -55,18 +55,30 @@ def test_golden_markdown_latex_csv(runs: list[Path], tmp_path: Path) -> None:
         "| 50.0 [45.0, 55.0] | 0.80 [0.70, 0.90] | 12 | 25.0 [20.0, 30.0] | 25.0 [20.0, 30.0] | 25.0 [20.0, 30.0] "
         "| 25.0 [20.0, 30.0] | n/a | 12 |"
     ) in md
-    assert "|  |  |  | *paper* | *86.0* | *71.2* | *62.2* | *55.6* | *0.64* |  | *84.8* | *63.7* | *52.9* | *45.6* | *1.09* |  |" in md
+    assert (
+        "|  |  |  | *paper* | *86.0* | *71.2* | *62.2* | *55.6* | *0.64* |  "
+        "| *84.8* | *63.7* | *52.9* | *45.6* | *1.09* |  |"
+    ) in md
     assert "| Time2Col | Root | - | measured | — | — | — | — | — | — | — | — | — | — | — | — |" in md
-    assert "| Prior (floor) |  |  | measured | 10.0 [5.0, 15.0] | 10.0 [5.0, 15.0] | 10.0 [5.0, 15.0] | 10.0 [5.0, 15.0] | 1.50 [1.40, 1.60] | 12 | — |" in md
+    assert (
+        "| Prior (floor) |  |  | measured | 10.0 [5.0, 15.0] | 10.0 [5.0, 15.0] | 10.0 [5.0, 15.0] "
+        "| 10.0 [5.0, 15.0] | 1.50 [1.40, 1.60] | 12 | — |"
+    ) in md
     table2 = (folder / "table2.md").read_text()
     assert "| All | RGB | no | measured | 40.0 [35.0, 45.0] | 40.0 [35.0, 45.0] | 12 | — | — | — |" in table2
     assert "|  |  |  | *paper* | *70.7* | *43.0* |  | *74.7* | *33.0* |  |" in table2
     tex = (folder / "table1.tex").read_text()
-    assert "\\multicolumn{4}{c}{} & \\multicolumn{6}{c}{Unseen Motions} & \\multicolumn{6}{c}{Unseen Motions \\& Scenes} \\\\" in tex
+    assert (
+        "\\multicolumn{4}{c}{} & \\multicolumn{6}{c}{Unseen Motions} & "
+        "\\multicolumn{6}{c}{Unseen Motions \\& Scenes} \\\\"
+    ) in tex
     assert "\\textit{paper} & \\textit{86.0}" in tex and "Time2Col & Root & - & measured & -- &" in tex
     rows = (folder / "supp_base_prec.csv").read_text().splitlines()
     assert rows[0] == "table,row,split,metric,value,ci_low,ci_high,paper,wall_s,run_id"
-    assert "supp_base_prec,copilot_4d_stv_full-all-rgb-map,unseen_motions,prec@10,50,45,55,51.5,12,copilot_4d_stv_full-all-rgb-True-unseen_motions" in rows
+    assert (
+        "supp_base_prec,copilot_4d_stv_full-all-rgb-map,unseen_motions,prec@10,50,45,55,51.5,12,"
+        "copilot_4d_stv_full-all-rgb-True-unseen_motions"
+    ) in rows
     assert "supp_base_prec,time2col-root-rgb-map,unseen_scenes,prec@4,,,,47.7,," in rows
 
 
@@ -88,19 +100,24 @@ def test_output_is_deterministic(runs: list[Path], tmp_path: Path) -> None:
 
 def test_mixed_split_hash_is_an_error(runs: list[Path], tmp_path: Path) -> None:
     other = _write(tmp_path / "other", "x", model="time2col", views="root", split_hash="9" * 64)
-    with pytest.raises(BenchmarkError, match=r"split 'unseen_motions' come from different split files: sha256 9{64} \(.*other/x/result.json\) vs s{64} \(.*runs/full_m/result.json\)"):
+    with pytest.raises(BenchmarkError, match=r"split 'unseen_motions' come from different split files: "
+                                             r"sha256 9{64} \(.*other/x/result.json\) "
+                                             r"vs s{64} \(.*runs/full_m/result.json\)"):
         build_tables([*runs, other], tmp_path / "out")
 
 
 def test_mixed_labels_hash_is_an_error(runs: list[Path], tmp_path: Path) -> None:
     other = _write(tmp_path / "other", "x", model="time2col", views="root", labels_hash="7" * 64)
-    with pytest.raises(BenchmarkError, match=r"disagree on labels_hash: 7{64} \(.*other/x/result.json\) vs l{64} \(.*runs/"):
+    with pytest.raises(BenchmarkError, match=r"disagree on labels_hash: 7{64} \(.*other/x/result.json\) "
+                                             r"vs l{64} \(.*runs/"):
         build_tables([*runs, other], tmp_path / "out")
 
 
 def test_duplicates(runs: list[Path], tmp_path: Path) -> None:
     rerun = _write(tmp_path / "again", "x", value=0.9, run_id="rerun-2")
-    with pytest.raises(BenchmarkError, match="two results for row copilot_4d_stv_full-all-rgb-map on unseen_motions: run rerun-2 \\(.*again/x/result.json\\) and run copilot_4d_stv_full-all-rgb-True-unseen_motions"):
+    with pytest.raises(BenchmarkError, match="two results for row copilot_4d_stv_full-all-rgb-map "
+                                             "on unseen_motions: run rerun-2 \\(.*again/x/result.json\\) "
+                                             "and run copilot_4d_stv_full-all-rgb-True-unseen_motions"):
         build_tables([*runs, rerun], tmp_path / "out")
     copy = _write(tmp_path / "copy", "x", value=0.5, split="unseen_motions")  # same run_id: the same run twice
     assert build_tables([*runs, copy], tmp_path / "out")
@@ -110,7 +127,8 @@ def test_groups_by_dataset_and_protocol(runs: list[Path], tmp_path: Path) -> Non
     paper = _write(tmp_path / "p", "x", protocol="paper", split_hash="9" * 64)
     written = build_tables([*runs, paper], tmp_path / "out")
     assert written[-1] == tmp_path / "out" / "index.html"  # one page over every group
-    assert {p.parent.relative_to(tmp_path / "out").as_posix() for p in written[:-1]} == {"synth-tiny/cpu", "synth-tiny/paper"}
+    assert ({p.parent.relative_to(tmp_path / "out").as_posix() for p in written[:-1]}
+            == {"synth-tiny/cpu", "synth-tiny/paper"})
     page = written[-1].read_text()
     assert '<section id="synth-tiny-cpu">' in page and '<section id="synth-tiny-paper">' in page
 
@@ -120,7 +138,8 @@ def test_collect_publish_and_rebuild(runs: list[Path], tmp_path: Path) -> None:
     assert found == sorted(p.resolve() for p in runs)
     board = tmp_path / "leaderboards"
     published = [publish_result(p, board) for p in runs]
-    assert published[0] == board / "synth-tiny" / "cpu" / "results" / "copilot_4d_stv_full-all-rgb-map__unseen_motions.json"
+    assert published[0] == (board / "synth-tiny" / "cpu" / "results"
+                            / "copilot_4d_stv_full-all-rgb-map__unseen_motions.json")
     assert publish_result(published[0], board) == published[0]  # publishing in place is a no-op
     assert collect_results([board]) == sorted(p.resolve() for p in published)
     assert collect_results([published[1]]) == [published[1].resolve()]
@@ -154,4 +173,7 @@ def test_gated_supplement_has_no_paper_rows_and_dashes_for_missing_metrics(tmp_p
     assert f"| COPILOT | All | 4D STV Full | RGB | yes | measured | {cells} | — | 12 |" in md  # no gated_kl stored
     assert f"| Time2Col | Root | - | RGB | yes | measured | {' | '.join(['—'] * 10)} | 12 |" in md
     rows = (tmp_path / "out" / "synth-tiny" / "cpu" / "supp_gated.csv").read_text().splitlines()
-    assert "supp_gated,time2col-root-rgb-map,unseen_motions,gated_f1@4,,,,,12,time2col-root-rgb-True-unseen_motions" in rows
+    assert (
+        "supp_gated,time2col-root-rgb-map,unseen_motions,gated_f1@4,,,,,12,"
+        "time2col-root-rgb-True-unseen_motions"
+    ) in rows

@@ -104,7 +104,8 @@ def _with_artifacts(folder, predictions=b"parquet bytes", model=b"weights"):
     (folder / "predictions.parquet").write_bytes(predictions)
     (folder.parent / "model.pt").write_bytes(model)
     result = json.loads((folder / "result.json").read_text())
-    result["artifacts"] = {"predictions": {"file": "predictions.parquet", "sha256": sha256_file(folder / "predictions.parquet")},
+    result["artifacts"] = {"predictions": {"file": "predictions.parquet",
+                                           "sha256": sha256_file(folder / "predictions.parquet")},
                            "model": {"file": "../model.pt", "sha256": sha256_file(folder.parent / "model.pt")}}
     (folder / "result.json").write_text(json.dumps(result))
     return folder

@@ -114,4 +114,5 @@ def test_wall_grazed_side_on_with_elbows_out_hits_the_elbow():
 def test_crate_at_shin_height_hits_a_foot():
     seq = _run([_box("crate", (2.0, 0.0, 0.11), (0.2, 1.0, 0.11))])
     assert seq.collision_step is not None
-    assert _labels(seq) & {"left_foot", "right_foot"} and _labels(seq) <= {"left_foot", "right_foot", "left_leg", "right_leg"}
+    assert (_labels(seq) & {"left_foot", "right_foot"}
+            and _labels(seq) <= {"left_foot", "right_foot", "left_leg", "right_leg"})

@@ -59,7 +59,8 @@ def test_no_decay_on_biases_norms_and_embeddings():
     names = {id(p): n for n, p in model.named_parameters()}
     plain_names = {names[id(p)] for p in plain["params"]}
     assert {"pos_space", "pos_time", "pos_view", "norm.weight", "norm.bias"} <= plain_names
-    assert all(p.dim() > 1 for p in decayed["params"]) and decayed["weight_decay"] == 0.05 and plain["weight_decay"] == 0
+    assert (all(p.dim() > 1 for p in decayed["params"]) and decayed["weight_decay"] == 0.05
+            and plain["weight_decay"] == 0)
     assert len(decayed["params"]) + len(plain["params"]) == len(list(model.parameters()))
     (everything,) = parameter_groups(model, weight_decay=0.05, decay_all=True)
     assert len(everything["params"]) == len(list(model.parameters()))
@@ -157,7 +158,8 @@ def test_draw_curves_writes_a_png_and_nothing_for_an_empty_log(tmp_path):
     epochs = pd.DataFrame({"train/loss_epoch": [2.0, 1.0], "val/loss": [2.1, 1.2], "val/col_auroc": [0.6, 0.7]})
     path = draw_curves(epochs, tmp_path / "c.png", title="run", others={"other": epochs * 0.9})
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert draw_curves(pd.DataFrame(), tmp_path / "none.png", title="x") is None and not (tmp_path / "none.png").exists()
+    assert (draw_curves(pd.DataFrame(), tmp_path / "none.png", title="x") is None
+            and not (tmp_path / "none.png").exists())
 
 
 def test_logger_choices(tmp_path):
@@ -222,5 +224,6 @@ def test_tensorboard_logger_without_the_package_names_the_extra(tmp_path, monkey
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", no_tensorboard)
-    with pytest.raises(BenchmarkError, match=r"trainer.logger=tensorboard needs the tensorboard package: .*\[tensorboard\]"):
+    with pytest.raises(BenchmarkError, match=r"trainer.logger=tensorboard needs the tensorboard package: "
+                                             r".*\[tensorboard\]"):
         make_logger("tensorboard", tmp_path)

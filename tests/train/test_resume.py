@@ -1,4 +1,5 @@
-"""Resume (issue 11.6, 11.10): a set-up crash leaves nothing to resume; a killed training resumes exactly, and says so."""
+"""Resume (issue 11.6, 11.10): a set-up crash leaves nothing to resume; a killed training resumes exactly,
+and says so."""
 from __future__ import annotations
 
 import json

@@ -64,7 +64,8 @@ def test_other_split_reuses_the_training(finished, capsys, tiny_data_root):
     assert out[-1] == str(folder.parent / "unseen_motions")
     assert any("finished training found" in line for line in out)
     assert (folder.parent / "model.pt").stat().st_mtime_ns == model_mtime
-    assert json.loads((folder.parent / "unseen_motions" / "result.json").read_text())["split"]["subset"] == "test_unseen_motions"
+    assert (json.loads((folder.parent / "unseen_motions" / "result.json").read_text())["split"]["subset"]
+            == "test_unseen_motions")
 
 
 def test_interrupted_training_needs_resume(tmp_path, capsys, tiny_data_root):
@@ -121,7 +122,8 @@ def test_result_records_its_settings(finished):
     settings = json.loads((folder / "result.json").read_text())["settings"]
     assert settings["protocol"]["name"] == "smoke" and settings["protocol"]["max_epochs"] == 1
     assert settings["bootstrap"] == {"replicates": 50, "seed": 0, "unit": "auto"} and settings["seed"] == 0
-    assert settings["trainer"]["precision"] == "32-true" and settings["adapter_code"]["module"] == "baselines.copilot_4d"
+    assert (settings["trainer"]["precision"] == "32-true"
+            and settings["adapter_code"]["module"] == "baselines.copilot_4d")
     assert settings["model"]["name"] == "copilot_4d_stv_full" and settings["model"]["size"] == "tiny"
 
 

@@ -52,7 +52,8 @@ def _grey_frames(n: int) -> list[np.ndarray]:
 def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("ckpt")
     return {"map": _checkpoint(root), "nomap": _checkpoint(root, map=False),
-            "depth": _checkpoint(root, modality="depth"), "six": _checkpoint(root, name="copilot_4d_stv_full", views="all")}
+            "depth": _checkpoint(root, modality="depth"),
+            "six": _checkpoint(root, name="copilot_4d_stv_full", views="all")}
 
 
 def test_predict_writes_overlay_and_parquet(models, tmp_path):
@@ -118,7 +119,8 @@ def test_depth_model_reads_grey_video(models, tmp_path):
     ("map", lambda d: _write(d / "empty.avi", [], fourcc="MJPG"), "has no frames"),
     ("map", lambda d: _write(d / "short.mp4", _colour_frames(20)), "too short: 20 steps"),
     ("map", lambda d: _write(d / "grey.avi", _grey_frames(30), fourcc="MJPG"), "grey-scale only"),
-    ("depth", lambda d: _write(d / "colour.mp4", _colour_frames(30)), "in colour but the checkpoint's model reads depth"),
+    ("depth", lambda d: _write(d / "colour.mp4", _colour_frames(30)),
+     "in colour but the checkpoint's model reads depth"),
 ])
 def test_bad_video_gets_one_line_error_naming_it(models, tmp_path, model, make, message):
     video = make(tmp_path)
