@@ -46,12 +46,16 @@ class JointDecision:
         out["thresholds"] = list(self.thresholds)
         return out
 
+    def apply_joint(self, joint_prob: np.ndarray) -> np.ndarray:
+        """Joint probabilities ``[N, 10]`` moved so that each joint's threshold sits at 0.5."""
+        return joint_prob if self.rule == "fixed" else apply_thresholds(joint_prob, self.thresholds)
+
     def apply(self, predictions: pd.DataFrame) -> pd.DataFrame:
-        """``predictions`` with each joint's probability moved so that its threshold sits at 0.5."""
+        """``predictions`` with :meth:`apply_joint` applied to their ``joint_prob``."""
         if self.rule == "fixed":
             return predictions
         joint = np.stack(predictions["joint_prob"].to_numpy()) if len(predictions) else np.zeros((0, 10))
-        return predictions.assign(joint_prob=list(apply_thresholds(joint, self.thresholds)))
+        return predictions.assign(joint_prob=list(self.apply_joint(joint)))
 
 
 FIXED = JointDecision(rule="fixed", thresholds=(THRESHOLD,) * 10)

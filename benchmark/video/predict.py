@@ -32,6 +32,7 @@ from benchmark.data.format import depth_to_mm
 from benchmark.data.loader import frames_to_input
 from benchmark.draw import blend_heatmap
 from benchmark.errors import BenchmarkError
+from benchmark.eval.decision import JointDecision
 from benchmark.video.reader import VIDEO_SUFFIXES, center_square, is_colour, open_video, resampled_frames
 
 DEFAULT_OUT = Path("predictions/video")
@@ -65,11 +66,15 @@ class VideoReport:
     """What ``predict_videos`` wrote; ``failures`` lists skipped files of a folder."""
 
     predictions: Path | None
+    #: How the joints were named: ``val`` (the checkpoint's fitted thresholds) or ``fixed`` (0.5).
+    joint_decision: str = "fixed"
     results: list[VideoResult] = field(default_factory=list)
     failures: list[VideoFailure] = field(default_factory=list)
 
     def summary(self) -> str:
         lines = [f"{r.video.name}: {r.windows} windows, overlay {r.overlay}" for r in self.results]
+        lines.append(f"joint decision: {self.joint_decision}"
+                     + (" (the thresholds beside the checkpoint)" if self.joint_decision == "val" else " (0.5)"))
         lines += [f"FAILED {f.message}" for f in self.failures]
         if self.predictions is not None:
             lines.append(f"predictions: {self.predictions}")
@@ -78,23 +83,31 @@ class VideoReport:
 
 @dataclass(frozen=True, kw_only=True)
 class RootModel:
-    """A loaded single-view checkpoint and what predict needs to feed it."""
+    """A loaded single-view checkpoint and what predict needs to feed it: the joint decision that
+    travels with it (``decision.json`` beside ``model.pt``, benchmark.eval.decision), so the joints
+    shown and written are named as the board's evaluation of that checkpoint names them."""
 
     adapter: nn.Module
     image_size: int
     modality: str
+    decision: JointDecision
 
 
 def load_root_model(checkpoint: Path) -> RootModel:
     """The checkpoint's adapter; predict has one camera, so only single-view models are accepted."""
-    from benchmark.eval.checkpoint import load_model
+    from benchmark.atomic import sha256_file
+    from benchmark.eval.checkpoint import load_model, resolve_checkpoint
+    from benchmark.eval.decision import decision_for_checkpoint
 
     adapter, ckpt = load_model(checkpoint)
     views = tuple(adapter.views)
     if len(views) != 1:
         raise BenchmarkError(f"predict needs a root-view model (views=root), but {checkpoint} reads "
                              f"{len(views)} views: {', '.join(views)}")
-    return RootModel(adapter=adapter, image_size=int(ckpt["image_size"]), modality=str(adapter.modality))
+    file = resolve_checkpoint(checkpoint)
+    decision = decision_for_checkpoint(file, checkpoint_sha256=sha256_file(file))
+    return RootModel(adapter=adapter, image_size=int(ckpt["image_size"]), modality=str(adapter.modality),
+                     decision=decision)
 
 
 def list_videos(video: Path) -> list[Path]:
@@ -133,8 +146,9 @@ def _run_window(model: RootModel, window: list[torch.Tensor]) -> _Prediction:
     frames = torch.stack([window[i] for i in INPUT_FRAMES])[None, None]
     out = call_adapter(model.adapter, frames)
     heat = None if out.map_logits is None else map_probs(out.map_logits[0, 0, -1]).numpy()
+    joint = torch.sigmoid(out.joint_logits[0]).numpy().astype(np.float64)
     return _Prediction(col_prob=float(torch.sigmoid(out.col_logit[0])),
-                       joint_prob=torch.sigmoid(out.joint_logits[0]).numpy().astype(np.float64), heat=heat)
+                       joint_prob=model.decision.apply_joint(joint[None])[0], heat=heat)
 
 
 def _draw(square_bgr: np.ndarray, prediction: _Prediction | None, step: int) -> np.ndarray:
@@ -228,7 +242,7 @@ def predict_videos(checkpoint: Path, video: Path, out: Path, *, stride_frames: i
     model = load_root_model(checkpoint)
     videos = list_videos(video)
     names = _overlay_names(videos)
-    report = VideoReport(predictions=None)
+    report = VideoReport(predictions=None, joint_decision=model.decision.rule)
     rows: list[dict[str, Any]] = []
     for path in tqdm(videos, desc="videos", unit="video", disable=len(videos) == 1):
         try:

@@ -259,3 +259,32 @@ def test_missing_encoder_is_reported(models, tmp_path, monkeypatch):
     monkeypatch.setattr("benchmark.video.predict.cv2.VideoWriter", _NoEncoder)
     with pytest.raises(BenchmarkError, match="cannot write overlay .*walk.overlay.mp4: OpenCV has no 'mp4v' encoder"):
         predict_videos(models["map"], video, tmp_path / "out")
+
+
+def test_predict_names_joints_with_the_decision_beside_the_checkpoint(tmp_path):
+    """A ``decision.json`` fitted for this checkpoint moves the joint probabilities as evaluation does
+    (each threshold to 0.5); one fitted for another checkpoint is refused; without one, 0.5 stays."""
+    import shutil
+
+    from benchmark.atomic import sha256_file
+    from benchmark.eval.decision import JointDecision, write_decision
+    from benchmark.metrics.decision import apply_thresholds
+    from benchmark.results.runs import decision_beside
+
+    path = _checkpoint(tmp_path / "a")
+    video = _write(tmp_path / "walk.mp4", _colour_frames(40))
+    plain = predict_videos(path, video, tmp_path / "plain")
+    assert plain.joint_decision == "fixed" and "joint decision: fixed (0.5)" in plain.summary()
+    thresholds = tuple(0.05 + 0.09 * j for j in range(NUM_JOINTS))
+    write_decision(JointDecision(rule="val", thresholds=thresholds, checkpoint_sha256=sha256_file(path)),
+                   decision_beside(path))
+    fitted = predict_videos(path, video, tmp_path / "fitted")
+    assert fitted.joint_decision == "val" and "joint decision: val" in fitted.summary()
+    raw = np.stack(pd.read_parquet(plain.predictions)["joint_prob"].to_numpy())
+    moved = np.stack(pd.read_parquet(fitted.predictions)["joint_prob"].to_numpy())
+    np.testing.assert_allclose(moved, apply_thresholds(raw, thresholds))
+    assert ((moved >= 0.5) == (raw >= np.asarray(thresholds))).all()
+    other = _checkpoint(tmp_path / "b")
+    shutil.copy(decision_beside(path), decision_beside(other))
+    with pytest.raises(BenchmarkError, match="was fitted for checkpoint sha256 .* not this one"):
+        predict_videos(other, video, tmp_path / "other")
