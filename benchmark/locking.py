@@ -72,6 +72,12 @@ def folder_lock(folder: Path, *, what: str, shared: bool = False, lock_file: Pat
         if link.is_symlink():   # O_NOFOLLOW: writing through it would truncate whatever it points at
             raise BenchmarkError(f"cannot lock {what} {folder}: lock file {link} is a symbolic link (to "
                                  f"{os.readlink(link)}); remove it") from None
+        dangling = next((p for p in (lock_file.parent, *lock_file.parent.parents)
+                         if p.is_symlink() and not p.exists()), None)
+        if dangling is not None:   # mkdir's "File exists" would name the link, not what is missing
+            raise BenchmarkError(f"cannot lock {what} {folder}: {dangling} is a symbolic link to "
+                                 f"{os.readlink(dangling)}, which does not exist; create it or remove the link"
+                                 ) from None
         raise BenchmarkError(f"cannot lock {what} {folder}: {exc.strerror}: {exc.filename or lock_file}") from None
     try:
         try:

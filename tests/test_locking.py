@@ -91,6 +91,14 @@ def test_unwritable_lock_is_one_line(tmp_path: Path) -> None:
 
 
 
+def test_a_data_folder_linked_to_nothing_is_named(capsys, tmp_path: Path) -> None:
+    """``data -> /missing`` made mkdir say "File exists: data"; the message names the link and its target."""
+    (tmp_path / "data").symlink_to(tmp_path / "missing")
+    _fails(capsys, ["generate", "data=synth_tiny", f"paths.data={tmp_path / 'data'}"],
+           f"{tmp_path / 'data'} is a symbolic link to {tmp_path / 'missing'}, which does not exist")
+    assert not (tmp_path / "missing").exists()
+
+
 def test_second_run_of_one_training_is_refused(capsys, tmp_path: Path, tiny_data_root: Path) -> None:
     """Two identical `run`s: the second fails naming the first instead of training beside it."""
     train_dir = tmp_path / "synth_tiny" / "smoke" / "prior-all-rgb-map-tiny-seed0"
