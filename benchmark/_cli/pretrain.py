@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 #: What it does, and the settings it reads (``pretrain --help``).
-SUMMARY = "pretrain the backbone an adapter starts from (train subset only)"
+SUMMARY = "pretrain an adapter's backbone"
 #: A typical command line (shown in the usage beside the summary).
-EXAMPLE = "pretrain model=<adapter> data=<tier> [pretrain.steps=3000] [pretrain.corpus=synth_pretrain] [out=FILE]"
+EXAMPLE = "pretrain model=<adapter> data=<tier> [pretrain.steps=3000] [out=FILE]"
 KEYS: tuple[str, ...] = ("model=<adapter with a pretext> (its shipped backbone's attention)",
                          "data=<a generated tier or imported dataset>", "pretrain.steps", "pretrain.batch",
                          "pretrain.lr", "pretrain.seed", "pretrain.shuffle", "pretrain.corpus=<dataset>",
