@@ -60,3 +60,33 @@ def test_kl_is_scored_from_the_terms_without_the_maps(capsys, tiny_data_root: Pa
     (alone / "kl_terms.parquet").write_bytes(b"not parquet")
     cli_fails(capsys, ["score", str(alone / "predictions.parquet"), "data=synth_tiny", f"paths.data={tiny_data_root}"],
               "cannot read KL terms file")
+
+
+def _committed_rows_with_terms() -> list[tuple[Path, Path]]:
+    from benchmark.results.scoring import kl_terms_file
+
+    root = Path(__file__).resolve().parents[2] / "leaderboards"
+    return [(result, kl_terms_file(result.with_name(f"{result.stem}.predictions.parquet")))
+            for result in sorted(root.glob("*/*/results/*__*.json"))
+            if kl_terms_file(result.with_name(f"{result.stem}.predictions.parquet")).is_file()]
+
+
+def test_every_committed_kl_terms_file_gives_its_rows_recorded_kl_back() -> None:
+    """What `score` re-scores KL from: each shipped terms file holds the committed predictions'
+    windows and its sums give the KL (and gated KL) the row's result records."""
+    import numpy as np
+
+    from benchmark.metrics.table import THRESHOLD
+    from benchmark.results.scoring import read_kl_terms
+
+    pairs = _committed_rows_with_terms()
+    assert pairs
+    for result, terms_file in pairs:
+        metrics = json.loads(result.read_text())["metrics"]
+        predictions = pd.read_parquet(result.with_name(f"{result.stem}.predictions.parquet"))
+        terms = read_kl_terms(terms_file, list(predictions["sample_id"]))
+        kl = terms.sum.sum() / terms.count.sum()
+        gated = np.where(predictions["col_prob"].to_numpy() >= THRESHOLD, terms.sum, terms.uniform).sum() / \
+            terms.count.sum()
+        assert abs(kl - metrics["kl"]["value"]) < 1e-4, result.name
+        assert abs(gated - metrics["gated_kl"]["value"]) < 1e-4, result.name
