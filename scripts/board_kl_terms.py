@@ -58,7 +58,8 @@ def check(row: str, split: str, record: dict, folder: Path, *, results: Path, to
     committed = pd.read_parquet(results / ARTIFACT_NAMES["predictions"].format(row=row, split=split))
     remade = pd.read_parquet(folder / PREDICTIONS_FILE).set_index("sample_id").loc[committed["sample_id"]]
     col = float(np.abs(remade["col_prob"].to_numpy() - committed["col_prob"].to_numpy()).max())
-    joint = float(np.abs(np.stack(remade["joint_prob"].to_numpy()) - np.stack(committed["joint_prob"].to_numpy())).max())
+    stacked = [np.stack(frame["joint_prob"].to_numpy()) for frame in (remade, committed)]
+    joint = float(np.abs(stacked[0] - stacked[1]).max())
     terms = read_kl_terms(folder / KL_TERMS_FILE, list(committed["sample_id"]))
     kl = float(terms.sum.sum() / terms.count.sum())
     recorded = float(record["metrics"]["kl"]["value"])
