@@ -195,13 +195,19 @@ def check_predictions_file(cfg: DictConfig) -> str:
 
 def predictions_origin(path: str | Path) -> tuple[str, dict[str, str]] | None:
     """The dataset a predictions file was made on and the overrides naming its windows, read from the
-    record beside it: a run's ``result.json`` (its split) or an evaluation's ``evaluation.json`` (its
-    subset); None for a file without one (a submission, a renamed file)."""
+    record beside it: a run's ``result.json`` (its split), a board's ``<row>__<split>.json`` beside
+    its published predictions, or an evaluation's ``evaluation.json`` (its subset); None for a file
+    without one (a submission, a renamed file)."""
     from benchmark.results.evaluation import EVALUATION_FILE, load_evaluation
+    from benchmark.results.runs import published_result_of
     from benchmark.results.schema import RESULT_FILE, load_result
     from benchmark.results.scoring import PREDICTIONS_FILE, predictions_file
 
     file = predictions_file(Path(path))
+    published = published_result_of(file)
+    if published is not None and published.is_file():      # a board's <row>__<split>.predictions.parquet
+        result = load_result(published)
+        return result.data.name, {"split": result.split.name}
     if file.name != PREDICTIONS_FILE:      # another file in a run folder is not that run's
         return None
     if file.with_name(RESULT_FILE).is_file():         # the validated readers name a damaged record's field

@@ -107,3 +107,12 @@ def decision_beside(checkpoint: Path) -> Path:
         row = checkpoint.name[: -len(published_model)]
         return checkpoint.with_name(ARTIFACT_NAMES["decision"].format(row=row))
     return checkpoint.with_name(DECISION_NAME)
+
+
+def published_result_of(predictions: Path) -> Path | None:
+    """The published result a board's ``<row>__<split>.predictions.parquet`` belongs to
+    (``<row>__<split>.json`` beside it), or None for a file not named so."""
+    suffix = ARTIFACT_NAMES["predictions"].format(row="", split="").removeprefix("__")
+    if not predictions.name.endswith(suffix) or "__" not in predictions.name:
+        return None
+    return predictions.with_name(predictions.name[: -len(suffix)] + ".json")

@@ -130,6 +130,21 @@ def test_score_never_generates_a_dataset(capsys, tmp_path: Path) -> None:
     assert not (tmp_path / "data").exists()
 
 
+def test_a_boards_published_predictions_name_their_dataset_and_split(capsys, tmp_path: Path) -> None:
+    """A board's ``<row>__<split>.predictions.parquet`` follows its ``<row>__<split>.json``: without data=,
+    score read the default tier's windows and said "predictions miss 1709 of 1750 labelled windows"."""
+    from benchmark.eval.rescore import follow_predictions
+
+    shipped = SHIPPED / "copilot_3d_st-root-rgb-map__unseen_motions.predictions.parquet"
+    assert follow_predictions([f"predictions={shipped}"]) == [f"predictions={shipped}", "data=synth_small",
+                                                              "split=unseen_motions"]
+    cli_fails(capsys, ["score", str(shipped), "data=synth_scenes", f"paths.data={tmp_path}"],
+              f"{shipped} holds predictions for dataset 'synth_small', not data='synth_scenes'")
+    renamed = tmp_path / "copilot_3d_st-root-rgb-map__unseen_motions.predictions.parquet"
+    renamed.write_bytes(shipped.read_bytes())          # no result beside it: nothing to follow
+    assert follow_predictions([f"predictions={renamed}"]) == [f"predictions={renamed}"]
+
+
 def test_auto_bootstrap_resamples_scenes_on_unseen_scenes_of_a_v2_split_only() -> None:
     """Issue 25.5: on unseen scenes the bootstrap resamples scenes where the split holds enough of them (v2)."""
     from types import SimpleNamespace
