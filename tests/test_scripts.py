@@ -158,3 +158,37 @@ def test_avoid_side_refuses_bad_arguments(tmp_path):
         "avoid_side.py", "--checkpoint", "x", "--threshold", "0")
     assert f"error: no checkpoint at {tmp_path}: expected a run folder containing model.pt" in _refused(
         "avoid_side.py", "--checkpoint", str(tmp_path))
+
+
+def test_board_kl_terms_publishes_only_terms_that_give_the_recorded_kl_back(tmp_path):
+    """A row whose re-made predictions or KL differ from the committed ones keeps no terms file."""
+    import json
+
+    import numpy as np
+    import pandas as pd
+
+    from benchmark.metrics.kl import KLTerms
+    from benchmark.results.scoring import write_kl_terms
+
+    script = _script("board_kl_terms")
+    results, remade = tmp_path / "results", tmp_path / "remade"
+    results.mkdir()
+    remade.mkdir()
+    ids = ["a_w00", "a_w01"]
+    committed = pd.DataFrame({"sample_id": ids, "col_prob": [0.2, 0.9], "joint_prob": [[0.1] * 10, [0.6] * 10]})
+    committed.to_parquet(results / "m-all-rgb-map__unseen_scenes.predictions.parquet", index=False)
+    record = {"metrics": {"kl": {"value": 1.5}}, "data": {"name": "synth_small"}}
+    (results / "m-all-rgb-map__unseen_scenes.json").write_text(json.dumps(record))
+    (results / "n-all-rgb-nomap__unseen_scenes.json").write_text(json.dumps({"metrics": {"kl": None}}))
+    assert [(r, s) for r, s, _ in script.rows_without_terms(results)] == [("m-all-rgb-map", "unseen_scenes")]
+    committed.iloc[::-1].to_parquet(remade / "predictions.parquet", index=False)     # another order is fine
+    write_kl_terms(remade, ids, KLTerms(sum=np.array([0.0, 3.0]), count=np.array([0, 2]),
+                                        uniform=np.array([0.0, 4.0])))
+    good = script.check("m-all-rgb-map", "unseen_scenes", record, remade, results=results, tol=1e-4, kl_tol=1e-4)
+    assert good["ok"] and good["kl"] == 1.5 and good["max_abs_col_prob"] == 0.0
+    other = script.check("m-all-rgb-map", "unseen_scenes", {"metrics": {"kl": {"value": 1.6}}}, remade,
+                         results=results, tol=1e-4, kl_tol=1e-4)
+    assert not other["ok"]
+    committed.assign(col_prob=[0.2, 0.8]).to_parquet(remade / "predictions.parquet", index=False)
+    assert not script.check("m-all-rgb-map", "unseen_scenes", record, remade, results=results, tol=1e-4,
+                            kl_tol=1e-4)["ok"]
