@@ -3,6 +3,7 @@ loading a script of ``scripts/`` or ``research/`` as a module."""
 from __future__ import annotations
 
 import importlib.util
+import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -31,3 +32,12 @@ def load_script(path: Path) -> ModuleType:
     sys.modules[spec.name] = module  # its dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
+
+
+def script_refuses(script: Path, *args: str) -> str:
+    """Run ``script`` (of ``scripts/`` or ``research/``) from the repository root: it must exit 2 before
+    measuring anything; returns its standard error."""
+    out = subprocess.run([sys.executable, str(script), *args], cwd=Path(__file__).resolve().parents[1],
+                         capture_output=True, text=True)
+    assert out.returncode == 2, out.stderr
+    return out.stderr

@@ -3,7 +3,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tests.cli_helpers import load_script
+from tests.cli_helpers import load_script, script_refuses
 
 ROOT = Path(__file__).parents[1]
 
@@ -16,9 +16,7 @@ def test_bench_adapters_names_an_unknown_configuration():
 
 
 def _refused(script: str, *args: str) -> str:
-    out = subprocess.run([sys.executable, f"scripts/{script}", *args], cwd=ROOT, capture_output=True, text=True)
-    assert out.returncode == 2, out.stderr
-    return out.stderr
+    return script_refuses(ROOT / "scripts" / script, *args)
 
 
 def _script(name: str):

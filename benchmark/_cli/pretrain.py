@@ -17,10 +17,10 @@ def main(cfg) -> None:
 
     from omegaconf import OmegaConf
 
-    from benchmark.data.format import open_dataset
     from benchmark.data.paths import resolve_data_root
     from benchmark.data.splits import check_split_matches, split_for_dataset
     from benchmark.errors import BenchmarkError
+    from benchmark.eval.transfer import open_existing
     from benchmark.registry import factory_for, list_adapters
     from benchmark.train.pretext import PretextConfig, pretrain_backbone
     from benchmark.train.pretrained import tier_file
@@ -32,10 +32,10 @@ def main(cfg) -> None:
                              f"adapters with one: {', '.join(with_one)}")
     pretext = factory.pretext()
     root = resolve_data_root(cfg.paths.data)
-    dataset = open_dataset(root / cfg.data.name)
+    dataset = open_existing(root / cfg.data.name)       # never generated here
     split = split_for_dataset(dataset)
     check_split_matches(split, dataset)
-    corpus = None if cfg.pretrain.corpus is None else open_dataset(root / str(cfg.pretrain.corpus))
+    corpus = None if cfg.pretrain.corpus is None else open_existing(root / str(cfg.pretrain.corpus))
     recipe = PretextConfig(steps=int(cfg.pretrain.steps), batch=int(cfg.pretrain.batch), lr=float(cfg.pretrain.lr),
                            seed=int(cfg.pretrain.seed), shuffle=float(cfg.pretrain.shuffle),
                            size=str(cfg.protocol.size), image_size=int(cfg.protocol.image_size),

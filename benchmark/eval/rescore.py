@@ -25,12 +25,12 @@ def _labels_and_loader(cfg: DictConfig, *, views: list[str] | None = None):
     from benchmark.data.loader import WindowDataset
     from benchmark.data.paths import check_not_corpus, resolve_data_root
     from benchmark.eval.context import split_name
-    from benchmark.eval.transfer import open_for_evaluation, subset_split
+    from benchmark.eval.transfer import open_existing, subset_split
 
     subset = cfg.get("subset")
     if subset is None:
         check_not_corpus(cfg.data)
-    dataset = open_for_evaluation(resolve_data_root(cfg.paths.data) / str(cfg.data.name))   # never generated here
+    dataset = open_existing(resolve_data_root(cfg.paths.data) / str(cfg.data.name))   # never generated here
     subset, split = subset_split(dataset, None if subset is None else str(subset), split_name(cfg))
     data = WindowDataset(dataset, split, subset, views=views or "all", heatmap_sigma=float(cfg.protocol.heatmap_sigma))
     return data.labels_frame(), data

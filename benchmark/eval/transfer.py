@@ -65,8 +65,8 @@ def spec_from_config(cfg: DictConfig) -> EvaluationSpec:
         joint_decision=decision_setting(cfg.get("joint_decision")))
 
 
-def open_for_evaluation(folder: Path) -> Any:
-    """Open a dataset that must already exist (evaluation never generates one)."""
+def open_existing(folder: Path) -> Any:
+    """Open a dataset that must already exist (evaluation, scoring and pretraining never generate one)."""
     from benchmark.data.format import open_dataset
 
     if not (folder / "dataset.json").exists() and not folder.is_dir():
@@ -152,7 +152,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
     checkpoint_sha = sha256_file(file)
     adapter, ckpt = load_model(file)
     model = dict(ckpt["model"])
-    dataset = open_for_evaluation(spec.dataset)
+    dataset = open_existing(spec.dataset)
     check_fits(model, int(ckpt["image_size"]), adapter, dataset, file)
     subset, split = subset_split(dataset, spec.subset, spec.default_split)
     unit = resolve_unit(spec.bootstrap_unit, subset=subset, split=split)

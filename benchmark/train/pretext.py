@@ -191,23 +191,12 @@ def save(path: Path, state: dict[str, Tensor], record: dict[str, Any]) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
-def check_recipe(cfg: PretextConfig) -> None:
-    """The recipe's ranges, each refused in one line naming the setting."""
-    for name in ("steps", "batch"):
-        if getattr(cfg, name) < 1:
-            raise BenchmarkError(f"pretrain.{name} must be at least 1, got {getattr(cfg, name)}")
-    if not cfg.lr > 0:
-        raise BenchmarkError(f"pretrain.lr must be > 0, got {cfg.lr}")
-    if not 0 <= cfg.shuffle <= 1:
-        raise BenchmarkError(f"pretrain.shuffle must lie in [0, 1], got {cfg.shuffle}")
-
-
 def pretrain_backbone(pretext: Pretext, cfg: PretextConfig, *, dataset: Dataset, split: Split,
                       corpus: Dataset | None, out: Path) -> dict[str, Any]:
     """Pretrain on ``dataset``'s training subset (pooled with every window of ``corpus``) and write
     ``out`` with its record, a JSON copy and a PNG beside it; returns the record. ``out`` and its two
-    companions are refused before any work when one exists."""
-    check_recipe(cfg)
+    companions are refused before any work when one exists. The recipe's ranges are checked where
+    every setting is (``benchmark.validation``, ``pretrain.*``)."""
     for path in (out, out.with_suffix(".json"), out.with_suffix(".png")):
         refuse_overwrite(path, hint="pass out= elsewhere or delete it first")
     pools = [(dataset, split, SUBSET)]

@@ -1,12 +1,10 @@
 """The research drivers under research/ (recipe, distill probe, budget curve): they refuse bad arguments
 before any training starts and compute what their tables show; marked ``research``."""
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from tests.cli_helpers import load_script
+from tests.cli_helpers import load_script, script_refuses
 
 pytestmark = pytest.mark.research
 
@@ -14,9 +12,7 @@ ROOT = Path(__file__).parents[2]
 
 
 def _refused(script: str, *args: str) -> str:
-    out = subprocess.run([sys.executable, f"research/{script}", *args], cwd=ROOT, capture_output=True, text=True)
-    assert out.returncode == 2, out.stderr
-    return out.stderr
+    return script_refuses(ROOT / "research" / script, *args)
 
 
 def _script(name: str):

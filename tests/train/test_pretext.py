@@ -63,6 +63,19 @@ def test_pretrain_refuses_bad_settings_an_adapter_without_a_pretext_and_missing_
     assert not list(tmp_path.iterdir())      # pretrain never generates a dataset
 
 
+def test_an_adapter_with_a_pretext_but_no_shipped_file_needs_out(tiny_data_root, monkeypatch, capsys):
+    """A plug-in may say how its backbone pretrains without shipping one: there is no file to sit beside."""
+    from benchmark import registry
+
+    class PretextOnly:
+        pretext = staticmethod(get_adapter_factory("copilot_4d_stv_full").pretext)
+
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    registry.register_adapter("pretext_only")(PretextOnly)
+    cli_fails(capsys, ["pretrain", "model=pretext_only", "data=synth_tiny", f"paths.data={tiny_data_root}"],
+              "adapter 'pretext_only' ships no backbone file for a tier's own to sit beside; pass out=FILE")
+
+
 def test_pretrain_writes_a_tiers_own_backbone_beside_the_shipped_one_by_default():
     shipped = get_adapter_factory("copilot_4d_stv_div").SHIPPED_INIT
     assert tier_file(shipped, "synth_scenes").name == "timesformer_divst_simdepth_synth_scenes_cpu.pyth"
