@@ -5,7 +5,9 @@ set -euo pipefail
 repo="$(cd "$(dirname "$0")/.." && pwd)"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-"$repo/.venv/bin/python" -m pip wheel "$repo" --no-deps --quiet --wheel-dir "$work/dist" 2>/dev/null
+"$repo/.venv/bin/python" -m pip wheel "$repo" --no-deps --quiet --wheel-dir "$work/dist" 2>"$work/build.err"
+# A packaging warning (a data folder setuptools would leave out, a deprecated metadata form) is shown, not hidden.
+grep -h "Warning:" "$work/build.err" || true
 "${PYTHON:-python3.11}" -m venv "$work/venv"
 "$work/venv/bin/python" -m pip install --quiet -c "$repo/${COPILOT_BENCH_CONSTRAINTS:-constraints.txt}" "$work"/dist/*.whl
 cd "$work"
