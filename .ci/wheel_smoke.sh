@@ -13,6 +13,19 @@ grep -h "Warning:" "$work/build.err" || true
 cd "$work"
 export MUJOCO_GL="${MUJOCO_GL:-egl}" COPILOT_BENCH_DATA="$work/data"
 cb="$work/venv/bin/copilot-bench"
+# Every module of the checkout imports from the installed wheel, not only those the commands below reach.
+(cd "$repo" && find benchmark baselines -name '*.py' -not -path '*/__pycache__/*') >"$work/modules.txt"
+"$work/venv/bin/python" - "$work/modules.txt" <<'PY'
+import importlib, sys, sysconfig
+site = sysconfig.get_paths()["purelib"]
+paths = open(sys.argv[1]).read().split()
+names = [p[:-3].replace("/", ".").removesuffix(".__init__") for p in paths]
+for name in names:
+    where = importlib.import_module(name).__file__
+    if not where.startswith(site):
+        sys.exit(f"{name} imported from {where}, not from the installed wheel in {site}")
+print(f"{len(names)} modules import from {site}")
+PY
 "$cb" ls adapters
 "$cb" generate data=synth_tiny workers=2 >/dev/null
 shipped="$repo/leaderboards/synth_small/cpu/results/copilot_3d_st-root-rgb-map.model.pt"
