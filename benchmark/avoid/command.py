@@ -1,12 +1,13 @@
 """``copilot-bench avoid``: the closed-loop experiment on one checkpoint and split.
 
 ``copilot-bench avoid model=<adapter> checkpoint=<run> split=unseen_motions|unseen_scenes [data=<tier>]
-[avoid.delta_deg=5] [avoid.threshold=0.5] [avoid.subset=test|val] [avoid.max_sequences=N] [avoid.figures=6]
-[out=DIR]``
+[avoid.delta_deg=5] [avoid.threshold=0.5] [avoid.side=each_step|hold] [avoid.subset=test|val]
+[avoid.max_sequences=N] [avoid.figures=6] [out=DIR]``
 
 Writes ``avoidance.json`` and ``avoidance/<sequence_id>.png`` into ``out`` or, by default, the
 checkpoint's run folder under the split's name (where the runner puts ``result.json``), or under
-``val`` for ``avoid.subset=val``: the subset on which the controller's settings may be chosen.
+``val`` for ``avoid.subset=val``: the subset on which the controller's settings may be chosen. A run
+with controls other than the paper's goes to a folder named after them (:func:`result_folder`).
 """
 from __future__ import annotations
 
@@ -19,10 +20,11 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from benchmark.atomic import refuse_overwrite, write_once_json
+from benchmark.atomic import refuse_overwrite, sha256_file, write_once_json
 from benchmark.avoid.controller import check_model_for_avoid
 from benchmark.avoid.experiment import (
     DEFAULT_DELTA_DEG,
+    DEFAULT_SIDE,
     DEFAULT_THRESHOLD,
     AvoidanceResult,
     check_controls,
@@ -33,9 +35,11 @@ from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.eval.checkpoint import load_model, resolve_checkpoint
 from benchmark.eval.context import DataSpec, adapter_name, prepare_data, split_name
-from benchmark.eval.evaluate import data_provenance, model_provenance, split_provenance
+from benchmark.eval.evaluate import data_provenance, model_provenance, resolve_unit, split_provenance
 
-#: ``avoid.subset``: the split's test subset, or the shared ``val`` subset (for choosing δ and the threshold).
+#: The settings that change what the controller does, and the short name a result folder gives each.
+CONTROLS: dict[str, str] = {"delta_deg": "delta", "threshold": "threshold", "side": "side"}
+#: ``avoid.subset``: the split's test subset, or the shared ``val`` subset (for choosing the controls).
 AVOID_SUBSETS: tuple[str, ...] = ("test", "val")
 
 
@@ -45,6 +49,7 @@ class AvoidSettings:
 
     delta_deg: float = DEFAULT_DELTA_DEG
     threshold: float = DEFAULT_THRESHOLD
+    side: str = DEFAULT_SIDE             # how the model policy picks its side (SIDE_RULES)
     max_sequences: int | None = None     # cap for quick runs: a seeded random subset of the test sequences
     figures: int = 6                     # top-down PNGs written (originally colliding sequences first)
     subset: str = "test"                 # the split's test sequences, or ``val`` to choose settings on
@@ -57,7 +62,8 @@ class AvoidSettings:
             if key not in valid:
                 raise unknown_name("avoid setting", key, valid)
         s = cls(**raw)
-        check_controls(delta_deg=s.delta_deg, threshold=s.threshold)   # fail fast, before any data is loaded
+        # fail fast, before any data is loaded
+        check_controls(delta_deg=s.delta_deg, threshold=s.threshold, side=s.side)
         if s.max_sequences is not None and s.max_sequences < 1:
             raise BenchmarkError(f"avoid.max_sequences must be >= 1 or null, got {s.max_sequences}")
         if s.figures < 0:
@@ -65,6 +71,19 @@ class AvoidSettings:
         if s.subset not in AVOID_SUBSETS:
             raise unknown_name("avoid.subset", s.subset, AVOID_SUBSETS)
         return s
+
+
+def result_folder(where: str, settings: AvoidSettings) -> str:
+    """``where`` (the split, or ``val``) and every control that differs from the paper's, e.g.
+    ``unseen_scenes.side-hold``: a result made with other controls sits beside the paper's one
+    instead of being refused as an overwrite of it."""
+    paper = AvoidSettings()
+    return where + "".join(f".{name}-{_text(getattr(settings, key))}" for key, name in CONTROLS.items()
+                           if getattr(settings, key) != getattr(paper, key))
+
+
+def _text(value: object) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def select_sequences(ids: list[str], max_sequences: int | None, *, seed: int) -> list[str]:
@@ -115,25 +134,27 @@ def avoid_command(cfg: DictConfig) -> Path:
     context = prepare_data(DataSpec.of(cfg))
     check_checkpoint_data(ckpt, dataset=context.dataset, split=context.split, path=ckpt_file)
     on_val = settings.subset == "val"
-    out_dir = Path(cfg.out) if cfg.out else ckpt_file.parent / ("val" if on_val else split)
+    out_dir = Path(cfg.out) if cfg.out else ckpt_file.parent / result_folder("val" if on_val else split, settings)
     result_path = out_dir / RESULT_FILE
     refuse_overwrite(result_path, hint="delete it or pass out=DIR")
     subset = "val" if on_val else SPLIT_TEST_SUBSET[split]
     ids = select_sequences(context.split.subset(subset), settings.max_sequences, seed=int(cfg.seed))
+    unit = resolve_unit(str(cfg.bootstrap.get("unit", "sequence")), subset=subset, split=context.split)
     torch.set_num_threads(1)     # one step at a time, batch 1: threads only add contention
     result = run_avoidance(adapter, context.dataset, ids, delta_deg=settings.delta_deg,
-                           threshold=settings.threshold, n_boot=int(cfg.bootstrap.replicates),
-                           seed=int(cfg.bootstrap.seed))
+                           threshold=settings.threshold, side=settings.side, n_boot=int(cfg.bootstrap.replicates),
+                           seed=int(cfg.bootstrap.seed), unit=unit)
     figures = plot_examples(result, context.dataset.scene_plans(), out_dir / FIGURE_DIR, count=settings.figures,
                             seed=int(cfg.seed))
     payload = result_payload(result, provenance={
         "model": model_provenance(ckpt["model"]),
         "checkpoint": str(ckpt_file),
+        "checkpoint_sha256": sha256_file(ckpt_file),
         "data": data_provenance(context.dataset),
         "split": split_provenance(split, subset, context.split),
         "max_sequences": settings.max_sequences,
         "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed),
-                  "bootstrap_replicates": int(cfg.bootstrap.replicates)},
+                  "bootstrap_replicates": int(cfg.bootstrap.replicates), "bootstrap_unit": unit},
         "figures": [str(p.relative_to(out_dir)) for p in figures],
         "total_wall_s": round(time.perf_counter() - started, 2),
         "provenance": provenance()})
@@ -145,7 +166,8 @@ def avoid_command(cfg: DictConfig) -> Path:
 
 def summary_text(result: AvoidanceResult, *, model_name: str, split: str) -> str:
     lines = [f"avoid {model_name} on {split}: {len(result.sequence_ids)} sequences, "
-             f"delta {result.delta_deg:g} deg, threshold {result.threshold:g}, {result.wall_s:.0f} s"]
+             f"delta {result.delta_deg:g} deg, threshold {result.threshold:g}, side {result.side}, "
+             f"{result.wall_s:.0f} s"]
     for policy, s in result.summaries.items():
         mean = s.mean_interventions_colliding
         lines.append(f"  {policy:<6} avoided {rate_text(s.avoided)}  false interventions "

@@ -23,10 +23,14 @@ from benchmark.constants import CONTROL_FRAMES, HORIZON, ROOT_VIEW, WINDOW
 from benchmark.contract import call_adapter, map_probs
 from benchmark.data.format import depth_to_mm
 from benchmark.data.loader import frames_to_input
-from benchmark.errors import BenchmarkError
+from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.sim.rollout import Rollout
 
 POLICIES: tuple[str, ...] = ("none", "oracle", "model")
+#: How the model policy picks its side (``avoid.side``): ``each_step`` reads it from every step's map
+#: (Algorithm 1); ``hold`` reads it when the gate opens and keeps it until the gate closes, so that
+#: a map that points the wrong way now and then cannot undo the turns already made.
+SIDE_RULES: tuple[str, ...] = ("each_step", "hold")
 
 
 class Controller(Protocol):
@@ -88,10 +92,16 @@ FrameSource = Callable[[Rollout, int], np.ndarray]
 class ModelController:
     """Algorithm 1: while ``sigmoid(col_logit) >= threshold``, turn by ``delta_rad`` away from the heatmap
     half with more mass (root view, newest frame). Input: the last WINDOW steps sampled at CONTROL_FRAMES,
-    so the newest frame is the tail; each step is rendered once, at the pose the body actually had."""
+    so the newest frame is the tail; each step is rendered once, at the pose the body actually had.
+    ``side`` is one of SIDE_RULES: with ``hold`` the side of the gate's first step is kept while it stays open."""
 
-    def __init__(self, adapter: nn.Module, *, frames: FrameSource, delta_rad: float, threshold: float) -> None:
+    def __init__(self, adapter: nn.Module, *, frames: FrameSource, delta_rad: float, threshold: float,
+                 side: str = "each_step") -> None:
+        if side not in SIDE_RULES:
+            raise unknown_name("avoid.side", side, SIDE_RULES)
         self.adapter, self.frames, self.delta_rad, self.threshold = adapter, frames, delta_rad, threshold
+        self.side = side
+        self._held: float | None = None      # hold: the sign chosen when the gate opened
         self._root = list(adapter.views).index(ROOT_VIEW)
         self._cache: dict[int, torch.Tensor] = {}
         self.peak_probability: float | None = None    # highest collision probability predicted so far
@@ -118,5 +128,11 @@ class ModelController:
         p = float(torch.sigmoid(out.col_logit[0]))
         self.peak_probability = p if self.peak_probability is None else max(self.peak_probability, p)
         if p < self.threshold:
+            self._held = None
             return 0.0
-        return heatmap_turn_sign(map_probs(out.map_logits[0, self._root, -1]).numpy()) * self.delta_rad
+        if self._held is not None:
+            return self._held * self.delta_rad
+        sign = heatmap_turn_sign(map_probs(out.map_logits[0, self._root, -1]).numpy())
+        if self.side == "hold":
+            self._held = sign
+        return sign * self.delta_rad

@@ -10,7 +10,9 @@ Rules (docs/avoid.md):
   controller turned at least once, and as an *induced collision* when it now collides.
 * ``none`` must reproduce the stored path and collision step exactly (``check_replay``), so its
   avoided share is measured, and is 0 by construction of a faithful replay.
-* Intervals: 95 % percentile bootstrap over test sequences (all sequences resampled together).
+* Intervals: 95 % percentile bootstrap over sequences (all sequences resampled together) or, with
+  ``unit="scene"`` (unseen scenes), over scenes and then the sequences within each drawn scene, as
+  the board's own intervals there (benchmark.metrics.bootstrap).
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ from tqdm import tqdm
 
 from benchmark.avoid.controller import (
     POLICIES,
+    SIDE_RULES,
     Controller,
     ModelController,
     NoController,
@@ -35,11 +38,12 @@ from benchmark.avoid.replay import ReplayStart, SceneReplay, ViewRenderer, check
 from benchmark.constants import HORIZON, WINDOW
 from benchmark.data.format import Dataset
 from benchmark.errors import ID_LIST_LIMIT, BenchmarkError, unknown_name
-from benchmark.metrics.bootstrap import percentile_interval, replicate_weights
+from benchmark.metrics.bootstrap import UNITS, percentile_interval, replicate_weights
 
 #: The paper's controls (Algorithm 1): turn 5 degrees per step while the collision probability is >= 0.5.
 DEFAULT_DELTA_DEG = 5.0
 DEFAULT_THRESHOLD = 0.5
+DEFAULT_SIDE = "each_step"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -100,6 +104,8 @@ class PolicySummary:
 class AvoidanceResult:
     delta_deg: float
     threshold: float
+    side: str
+    bootstrap_unit: str
     sequence_ids: list[str]
     outcomes: dict[str, list[SequenceOutcome]]     # policy -> one per sequence, in sequence_ids order
     summaries: dict[str, PolicySummary]
@@ -163,18 +169,20 @@ def summarize(policy: str, outcomes: list[SequenceOutcome], weights: list[np.nda
         mean_interventions_non_colliding=float(counts[~colliding].mean()) if (~colliding).any() else None)
 
 
-def check_controls(*, delta_deg: float, threshold: float) -> None:
-    """The turn must be positive and the threshold a probability that can be reached."""
+def check_controls(*, delta_deg: float, threshold: float, side: str = DEFAULT_SIDE) -> None:
+    """The turn must be positive, the threshold a probability that can be reached, the side rule a known one."""
     if not delta_deg > 0:
         raise BenchmarkError(f"avoid.delta_deg must be > 0, got {delta_deg}")
     if not 0 < threshold <= 1:
         raise BenchmarkError(f"avoid.threshold must be in (0, 1], got {threshold}")
+    if side not in SIDE_RULES:
+        raise unknown_name("avoid.side", side, SIDE_RULES)
 
 
 def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Sequence[str], *,
                   delta_deg: float = DEFAULT_DELTA_DEG, threshold: float = DEFAULT_THRESHOLD,
-                  policies: Sequence[str] = POLICIES, n_boot: int = 1000, seed: int = 0,
-                  progress: bool = True) -> AvoidanceResult:
+                  side: str = DEFAULT_SIDE, policies: Sequence[str] = POLICIES, n_boot: int = 1000, seed: int = 0,
+                  unit: str = "sequence", progress: bool = True) -> AvoidanceResult:
     """Replay ``sequence_ids`` of ``dataset`` under each policy (``none`` always runs first: it checks
     the replay reproduces the stored sequence). ``adapter`` is needed only for the ``model`` policy.
 
@@ -183,7 +191,9 @@ def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Seq
     for p in policies:
         if p not in POLICIES:
             raise unknown_name("avoid policy", p, POLICIES)
-    check_controls(delta_deg=delta_deg, threshold=threshold)
+    check_controls(delta_deg=delta_deg, threshold=threshold, side=side)
+    if unit not in UNITS:
+        raise unknown_name("bootstrap unit", unit, UNITS)
     if not sequence_ids:
         raise BenchmarkError(f"no sequences to replay in dataset {dataset.name!r}")
     order = ["none", *[p for p in POLICIES if p in policies and p != "none"]]
@@ -221,7 +231,7 @@ def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Seq
                     "oracle": lambda: OracleController(delta_rad=delta_rad, collision_step=original,
                                                        contact_points=stored["contact_points"]),
                     "model": lambda: ModelController(adapter, frames=renderer, delta_rad=delta_rad,
-                                                     threshold=threshold),
+                                                     threshold=threshold, side=side),
                 }
                 for policy in order:
                     start = scene.start(key.sequence_index)
@@ -240,7 +250,9 @@ def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Seq
         bar.close()
         _close(renderer, scene)
     ordered = {p: [outcomes[p][s] for s in sequence_ids] for p in order}
-    weights = list(replicate_weights(len(sequence_ids), n_boot=n_boot, seed=seed)) if n_boot else []
-    return AvoidanceResult(delta_deg=float(delta_deg), threshold=float(threshold), sequence_ids=list(sequence_ids),
-                           outcomes=ordered, summaries={p: summarize(p, o, weights) for p, o in ordered.items()},
+    scenes = np.array([keys[s].scene_index for s in sequence_ids]) if unit == "scene" else None
+    weights = list(replicate_weights(len(sequence_ids), n_boot=n_boot, seed=seed, clusters=scenes)) if n_boot else []
+    return AvoidanceResult(delta_deg=float(delta_deg), threshold=float(threshold), side=side, bootstrap_unit=unit,
+                           sequence_ids=list(sequence_ids), outcomes=ordered,
+                           summaries={p: summarize(p, o, weights) for p, o in ordered.items()},
                            wall_s=round(time.perf_counter() - started, 2))

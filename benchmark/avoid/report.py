@@ -6,6 +6,7 @@ training scenes, which ``unseen_motions`` corresponds to, and 29 % in unseen sce
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,6 +21,7 @@ from benchmark.atomic import atomic_write_bytes, read_json  # noqa: E402
 from benchmark.constants import PAPER_AVOIDED  # noqa: E402
 from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
+from benchmark.metrics.bootstrap import percentile_interval, replicate_weights  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo
@@ -27,12 +29,16 @@ if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which sho
 
 RESULT_FILE = "avoidance.json"
 FIGURE_DIR = "avoidance"
-#: Where `avoid` leaves its result by default, relative to the runs folder.
+#: Where `avoid` leaves its result by default, relative to the runs folder (``<split>`` is followed by the
+#: controls that differ from the paper's: benchmark.avoid.command.result_folder).
 RUN_LAYOUT = f"<data>/<protocol>/<run>/<split>/{RESULT_FILE}"
 #: Leaderboard folder (under ``<data>/<protocol>/``) of the published avoidance results, and their table.
 BOARD_DIR = "avoidance"
 BOARD_TABLE = "avoidance.md"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Version 1 records predate ``avoid.side``: their model policy read its side at every step.
+SIDE_OF_VERSION_1 = "each_step"
+READABLE_VERSIONS = (1, SCHEMA_VERSION)
 #: The paper's avoided shares (Sec. 5.4), by the benchmark split they correspond to.
 POLICY_STYLE: dict[str, tuple[str, str]] = {"none": ("tab:orange", "original (no assistance)"),
                                             "oracle": ("tab:green", "oracle"),
@@ -48,7 +54,7 @@ def result_payload(result: AvoidanceResult, *, provenance: Mapping[str, Any]) ->
             for p, o in result.outcomes.items()}}
         for i, sid in enumerate(result.sequence_ids)]
     return {"schema_version": SCHEMA_VERSION, **provenance,
-            "settings": {"delta_deg": result.delta_deg, "threshold": result.threshold},
+            "settings": {"delta_deg": result.delta_deg, "threshold": result.threshold, "side": result.side},
             "counts": {"sequences": len(result.sequence_ids),
                        "colliding": result.summaries["none"].avoided.total,
                        "non_colliding": result.summaries["none"].false_intervention.total},
@@ -119,25 +125,95 @@ def _where(record: Mapping[str, Any]) -> str:
     return "val" if record["split"]["subset"] == "val" else record["split"]["name"]
 
 
+def _side(record: Mapping[str, Any]) -> str:
+    """The model policy's side rule (a version-1 record has the one rule there was then)."""
+    return record["settings"]["side"] if record["schema_version"] >= 2 else SIDE_OF_VERSION_1
+
+
+def _unit(record: Mapping[str, Any]) -> str:
+    """What the record's intervals resample (a version-1 record resampled sequences)."""
+    return record["seeds"].get("bootstrap_unit", "sequence")
+
+
+def read_avoidance(path: Path) -> dict[str, Any]:
+    r = read_json(Path(path))
+    if r.get("schema_version") not in READABLE_VERSIONS or "policies" not in r:
+        raise BenchmarkError(f"{path} is not an avoidance result (schema version "
+                             f"{r.get('schema_version')!r}; readable: {list(READABLE_VERSIONS)})")
+    return r
+
+
+@dataclass(frozen=True, kw_only=True)
+class PairedAvoided:
+    """The model policy's avoided share in two avoidance results on the same sequences, compared."""
+
+    colliding: int
+    both: int
+    first_only: int
+    second_only: int
+    #: second − first, as a share of the originally colliding sequences.
+    difference: float
+    ci_low: float | None
+    ci_high: float | None
+    unit: str
+
+    def __str__(self) -> str:
+        ci = "" if self.ci_low is None else f" [{100 * self.ci_low:+.1f}, {100 * self.ci_high:+.1f}]"
+        return (f"second - first: {100 * self.difference:+.1f} points{ci} of {self.colliding} colliding sequences "
+                f"(avoided by both {self.both}, by the first only {self.first_only}, by the second only "
+                f"{self.second_only}; the interval resamples {self.unit}s)")
+
+
+def paired_avoided(first: Path, second: Path, *, n_boot: int = 1000, seed: int = 0) -> PairedAvoided:
+    """``second`` − ``first`` in the model policy's avoided share, with a paired 95 % percentile interval:
+    both results are resampled with the same replicate weights, over the unit their intervals used
+    (scenes, then sequences within them, on unseen scenes), so the interval is that of the difference."""
+    records = [read_avoidance(first), read_avoidance(second)]
+    units = {_unit(r) for r in records}
+    if len(units) > 1:
+        raise BenchmarkError(f"{first} and {second} resample different units ({', '.join(sorted(units))}); "
+                             "re-run one with the other's bootstrap.unit")
+    by_id = [{s["sequence_id"]: s for s in r["sequences"]} for r in records]
+    if by_id[0].keys() != by_id[1].keys():
+        raise BenchmarkError(f"{first} and {second} replay different sequences "
+                             f"({len(by_id[0])} and {len(by_id[1])}); a paired comparison needs the same ones")
+    ids = sorted(by_id[0])
+    colliding = np.array([by_id[0][s]["original_collision_step"] is not None for s in ids])
+    if not colliding.any():
+        raise BenchmarkError(f"{first} holds no originally colliding sequence: nothing could be avoided")
+    avoided = [np.array([colliding[k] and b[s]["model"]["collision_step"] is None for k, s in enumerate(ids)])
+               for b in by_id]
+    (unit,) = units
+    clusters = np.unique([s.rsplit("_seq_", 1)[0] for s in ids], return_inverse=True)[1] if unit == "scene" else None
+    gain = avoided[1].astype(np.float32) - avoided[0].astype(np.float32)
+    reps = []
+    for w in replicate_weights(len(ids), n_boot=n_boot, seed=seed, clusters=clusters):
+        den = w @ colliding.astype(np.float32)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            reps.append(np.where(den > 0, (w @ gain) / den, np.nan))
+    ci = percentile_interval(np.concatenate(reps)) if reps else None
+    return PairedAvoided(colliding=int(colliding.sum()), both=int((avoided[0] & avoided[1]).sum()),
+                         first_only=int((avoided[0] & ~avoided[1]).sum()),
+                         second_only=int((avoided[1] & ~avoided[0]).sum()),
+                         difference=float(gain.sum() / colliding.sum()), ci_low=None if ci is None else ci[0],
+                         ci_high=None if ci is None else ci[1], unit=unit)
+
+
 def avoidance_table(results: Sequence[Path]) -> str:
     """Markdown: one row per ``avoidance.json`` (sorted by split, model), beside the paper's share."""
-    records = []
-    for path in results:
-        r = read_json(Path(path))
-        if r.get("schema_version") != SCHEMA_VERSION or "policies" not in r:
-            raise BenchmarkError(f"{path} is not an avoidance result (schema version {SCHEMA_VERSION})")
-        records.append(r)
+    records = [read_avoidance(path) for path in results]
     records.sort(key=lambda r: (_where(r), r["model"]["name"], str(r["checkpoint"]), r["settings"]["delta_deg"],
-                                r["settings"]["threshold"]))
-    lines = ["| model | split | δ (°) | threshold | sequences | avoided % [95 % CI] | false intervention % "
+                                r["settings"]["threshold"], _side(r)))
+    lines = ["| model | split | δ (°) | threshold | side | sequences | avoided % [95 % CI] | false intervention % "
              "| oracle avoided % | none avoided % | paper avoided % |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         p, split = r["policies"], _where(r)
         paper = PAPER_AVOIDED.get(split)
         lines.append(
             f"| {r['model']['name']} ({r['model']['views']}, {r['model']['modality']}) | {split} "
-            f"| {r['settings']['delta_deg']:g} | {r['settings']['threshold']:g} | {r['counts']['sequences']} "
+            f"| {r['settings']['delta_deg']:g} | {r['settings']['threshold']:g} | {_side(r)} "
+            f"| {r['counts']['sequences']} "
             f"| {_percent(p['model']['avoided'], ci=True)} | {_percent(p['model']['false_intervention'], ci=True)} "
             f"| {_percent(p['oracle']['avoided'], ci=False)} | {_percent(p['none']['avoided'], ci=False)} "
             f"| {'—' if paper is None else f'{100 * paper:.0f}'} |")

@@ -35,7 +35,7 @@ stride_frames: null  # predict: steps between predictions at 30 Hz (null: 6, i.e
 samples: 4           # figures: windows to draw
 split_version: null  # make-split: the split version to write (null: the tier YAML's split_version, else 1)
 # avoid: closed-loop collision avoidance (docs/avoid.md)
-avoid: {delta_deg: 5.0, threshold: 0.5, max_sequences: null, figures: 6, subset: test}
+avoid: {delta_deg: 5.0, threshold: 0.5, side: each_step, max_sequences: null, figures: 6, subset: test}
 # The bootstrap behind every interval and paired test: what a replicate resamples is `sequence`,
 # `scene` (scenes, then the sequences within each drawn scene) or `auto` (scenes on the unseen-scenes
 # test subset of a v2 split, sequences elsewhere; docs/metrics.md).

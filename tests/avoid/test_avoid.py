@@ -11,6 +11,7 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
+from benchmark.atomic import sha256_file
 from benchmark.avoid.controller import (
     ModelController,
     NoController,
@@ -180,6 +181,31 @@ def test_model_controller_gates_and_turns_away_from_predicted_side():
     assert early.turn(_FakeRollout(WINDOW - 1)) == 0.0          # before the first full window
 
 
+@pytest.mark.parametrize(("side", "second"), [("each_step", 1.0), ("hold", -1.0)])
+def test_model_controller_side_rule(side, second):
+    """``each_step`` follows the map at every step; ``hold`` keeps the side the gate opened with until it
+    closes, and picks anew when it opens again."""
+    adapter = _FixedAdapter(3.0, slice(0, 10))                 # mass on the left: turn right
+    controller = ModelController(adapter, frames=_black, delta_rad=1.0, threshold=0.5, side=side)
+    rollout = _FakeRollout(WINDOW)
+    assert controller.turn(rollout) == -1.0
+    adapter.columns = slice(IMAGE - 10, IMAGE)                 # the map now points the other way
+    rollout.num_steps += 1
+    assert controller.turn(rollout) == second
+    adapter.col_logit = -3.0                                   # the gate closes ...
+    rollout.num_steps += 1
+    assert controller.turn(rollout) == 0.0
+    adapter.col_logit = 3.0                                    # ... and opens on the new side
+    rollout.num_steps += 1
+    assert controller.turn(rollout) == 1.0
+
+
+def test_model_controller_names_an_unknown_side_rule():
+    with pytest.raises(BenchmarkError, match="^unknown avoid.side 'sticky'.*each_step, hold"):
+        ModelController(_FixedAdapter(3.0, slice(0, 10)), frames=_black, delta_rad=1.0, threshold=0.5,
+                        side="sticky")
+
+
 class _Unfit(_FixedAdapter):
     """A col logit of NaN, or maps of the wrong size: what ``call_adapter`` must stop at every step."""
 
@@ -339,6 +365,30 @@ def test_run_avoidance_errors(tiny):
         run_avoidance(None, tiny, ids)
     with pytest.raises(BenchmarkError, match="unknown sequence 'scene_0000_seq_077'"):
         run_avoidance(None, tiny, ["scene_0000_seq_077"], policies=("none",))
+    with pytest.raises(BenchmarkError, match="unknown avoid.side 'keep'.*each_step, hold"):
+        run_avoidance(None, tiny, ids, side="keep")
+    with pytest.raises(BenchmarkError, match="unknown bootstrap unit 'room'. Valid: scene, sequence"):
+        run_avoidance(None, tiny, ids, unit="room")
+
+
+def test_run_avoidance_resamples_scenes_when_asked(tiny, monkeypatch):
+    """``unit="scene"`` hands the bootstrap each sequence's scene, in the order the outcomes are kept."""
+    from benchmark.avoid import experiment
+
+    seen = []
+    real = experiment.replicate_weights
+
+    def spy(n, *, n_boot, seed, clusters=None):
+        seen.append(clusters)
+        return real(n, n_boot=n_boot, seed=seed, clusters=clusters)
+
+    monkeypatch.setattr(experiment, "replicate_weights", spy)
+    ids = sorted(tiny.sequences["sequence_id"], reverse=True)[:3]
+    result = run_avoidance(None, tiny, ids, policies=("none",), n_boot=10, unit="scene", progress=False)
+    assert result.bootstrap_unit == "scene"
+    assert seen[0].tolist() == [parse_sequence_id(s).scene_index for s in ids]
+    run_avoidance(None, tiny, ids, policies=("none",), n_boot=10, progress=False)
+    assert seen[1] is None                          # sequences, by default
 
 
 # ----------------------------------------------------------------------------- command and outputs
@@ -382,14 +432,18 @@ def test_avoid_command_writes_result_figures_and_table(tiny, tiny_data_root, mat
     r = json.loads(path.read_text())
     assert r["split"] == {"name": "unseen_scenes", "subset": "test_unseen_scenes", "file": "synth_tiny.sim2.v1.json",
                           "sha256": matching_split.sha256}
-    assert r["model"]["name"] == "copilot_3d_st" and r["settings"] == {"delta_deg": 5.0, "threshold": 0.5}
+    assert r["model"]["name"] == "copilot_3d_st" and r["settings"] == {"delta_deg": 5.0, "threshold": 0.5,
+                                                                         "side": "each_step"}
     assert r["counts"]["sequences"] == 1 and set(r["policies"]) == {"none", "oracle", "model"}
     assert r["policies"]["none"]["avoided"]["count"] == 0
     assert r["data"]["labels_hash"] == tiny.labels_sha256
+    assert r["checkpoint_sha256"] == sha256_file(Path(r["checkpoint"]))   # which weights, not only where
+    assert r["seeds"]["bootstrap_unit"] == "sequence"
     assert [(out / f).is_file() for f in r["figures"]] == [True]
     assert "avoid copilot_3d_st on unseen_scenes: 1 sequences" in capsys.readouterr().out
     table = avoidance_table([path])
-    assert "| copilot_3d_st (root, rgb) | unseen_scenes | 5 | 0.5 | 1 |" in table and table.rstrip().endswith("| 29 |")
+    assert "| copilot_3d_st (root, rgb) | unseen_scenes | 5 | 0.5 | each_step | 1 |" in table
+    assert table.rstrip().endswith("| 29 |")
     with pytest.raises(BenchmarkError, match="refusing to overwrite finished file .*avoidance.json"):
         avoid_command(_cfg(tiny_data_root, tmp_path / "run", out, max_sequences=1))
 
@@ -406,8 +460,21 @@ def test_avoid_on_val_goes_beside_the_run_and_is_labelled_val(tiny, tiny_data_ro
     r = json.loads(path.read_text())
     assert r["split"]["subset"] == "val" and r["split"]["name"] == "unseen_scenes"
     assert r["counts"]["sequences"] == 1
-    assert "| copilot_3d_st (root, rgb) | val | 5 | 0.5 | 1 |" in avoidance_table([path])
+    assert "| copilot_3d_st (root, rgb) | val | 5 | 0.5 | each_step | 1 |" in avoidance_table([path])
     assert avoidance_table([path]).rstrip().endswith("| — |")      # the paper reports no val number
+    held = avoid_command(OmegaConf.merge(_cfg(tiny_data_root, run, "", subset="val", side="hold", max_sequences=1,
+                                              figures=0), {"bootstrap": {"unit": "scene"}}))
+    assert held == run / "val.side-hold" / "avoidance.json"          # beside the paper's controls, not over them
+    assert json.loads(held.read_text())["seeds"]["bootstrap_unit"] == "scene"
+    assert "| copilot_3d_st (root, rgb) | val | 5 | 0.5 | hold | 1 |" in avoidance_table([held])
+
+
+def test_result_folder_names_the_controls_that_differ_from_the_papers():
+    from benchmark.avoid.command import AvoidSettings, result_folder
+
+    assert result_folder("unseen_scenes", AvoidSettings(max_sequences=3, figures=0)) == "unseen_scenes"
+    assert result_folder("val", AvoidSettings(side="hold", threshold=0.3)) == "val.threshold-0.3.side-hold"
+    assert result_folder("unseen_motions", AvoidSettings(delta_deg=10.0)) == "unseen_motions.delta-10"
 
 
 def test_avoid_command_errors(tmp_path):
@@ -435,6 +502,8 @@ def test_avoid_command_errors(tmp_path):
         avoid_command(_cfg(root, run, out, threshold=0))
     with pytest.raises(BenchmarkError, match="unknown avoid.subset 'train'.*test, val"):
         avoid_command(_cfg(root, run, out, subset="train"))
+    with pytest.raises(BenchmarkError, match="unknown avoid.side 'keep'.*each_step, hold"):
+        avoid_command(_cfg(root, run, out, side="keep"))
 
 
 def test_checkpoint_must_match_dataset_and_split(tiny, matching_split):
@@ -463,5 +532,66 @@ def test_avoidance_table_rejects_other_files(tmp_path):
     from benchmark.avoid.report import avoidance_table
 
     (tmp_path / "result.json").write_text(json.dumps({"schema_version": 3}))
-    with pytest.raises(BenchmarkError, match="result.json is not an avoidance result"):
+    with pytest.raises(BenchmarkError, match=r"result.json is not an avoidance result \(schema version 3; "
+                                             r"readable: \[1, 2\]\)"):
         avoidance_table([tmp_path / "result.json"])
+
+
+def test_avoidance_table_reads_a_version_1_record_as_the_each_step_rule(tmp_path):
+    """Records written before ``avoid.side`` existed (the committed synth_small ones) read their side at
+    every step, the only rule there was."""
+    from benchmark.avoid.report import avoidance_table
+
+    rate = {"value": 0.5, "ci_low": 0.0, "ci_high": 1.0, "count": 1, "total": 2}
+    old = {"schema_version": 1, "model": {"name": "time2col", "views": "root", "modality": "rgb"},
+           "checkpoint": "x/model.pt", "split": {"name": "unseen_scenes", "subset": "test_unseen_scenes"},
+           "settings": {"delta_deg": 5.0, "threshold": 0.5}, "counts": {"sequences": 2},
+           "policies": {p: {"avoided": rate, "false_intervention": rate} for p in ("none", "oracle", "model")}}
+    held = {**old, "schema_version": 2, "settings": {**old["settings"], "side": "hold"}}
+    for name, record in (("old.json", old), ("held.json", held)):
+        (tmp_path / name).write_text(json.dumps(record))
+    rows = avoidance_table([tmp_path / "held.json", tmp_path / "old.json"]).splitlines()[2:]
+    assert [r.split(" | ")[4] for r in rows] == ["each_step", "hold"]
+
+
+def _replays(folder: Path, name: str, avoided: dict[str, bool | None], *, unit: str = "scene") -> Path:
+    """An avoidance record whose model policy avoided (True), hit (False) or met no collision (None)."""
+    rate = {"value": 0.5, "ci_low": 0.0, "ci_high": 1.0, "count": 1, "total": 2}
+    sequences = [{"sequence_id": sid, "original_collision_step": None if hit is None else 40,
+                  "model": {"collision_step": None if hit is None or hit else 41}} for sid, hit in avoided.items()]
+    record = {"schema_version": 2, "model": {"name": "time2col", "views": "root", "modality": "rgb"},
+              "checkpoint": "x/model.pt", "split": {"name": "unseen_scenes", "subset": "test_unseen_scenes"},
+              "settings": {"delta_deg": 5.0, "threshold": 0.5, "side": "each_step"}, "counts": {"sequences": 2},
+              "seeds": {"bootstrap_unit": unit}, "sequences": sequences,
+              "policies": {p: {"avoided": rate, "false_intervention": rate} for p in ("none", "oracle", "model")}}
+    path = folder / f"{name}.json"
+    path.write_text(json.dumps(record))
+    return path
+
+
+def test_paired_avoided_counts_the_discordant_sequences_and_bounds_the_difference(tmp_path):
+    from benchmark.avoid.report import paired_avoided
+
+    ids = [f"scene_{s:04d}_seq_{q:03d}" for s in range(4) for q in range(3)]
+    first = {sid: i % 4 == 0 for i, sid in enumerate(ids)}
+    second = {sid: i % 2 == 0 for i, sid in enumerate(ids)}
+    first[ids[-1]] = second[ids[-1]] = None                      # a walk that never collided
+    paired = paired_avoided(_replays(tmp_path, "a", first), _replays(tmp_path, "b", second), n_boot=200)
+    assert (paired.colliding, paired.both, paired.first_only, paired.second_only) == (11, 3, 0, 3)
+    assert paired.difference == pytest.approx(3 / 11) and paired.unit == "scene"
+    assert 0 <= paired.ci_low <= paired.difference <= paired.ci_high
+    assert str(paired).startswith("second - first: +27.3 points [")
+
+
+def test_paired_avoided_refuses_what_cannot_be_paired(tmp_path):
+    from benchmark.avoid.report import paired_avoided
+
+    a = _replays(tmp_path, "a", {"scene_0000_seq_000": True, "scene_0001_seq_000": False})
+    with pytest.raises(BenchmarkError, match="replay different sequences \\(2 and 1\\)"):
+        paired_avoided(a, _replays(tmp_path, "b", {"scene_0000_seq_000": True}))
+    with pytest.raises(BenchmarkError, match="resample different units \\(scene, sequence\\)"):
+        paired_avoided(a, _replays(tmp_path, "c", {"scene_0000_seq_000": True, "scene_0001_seq_000": False},
+                                   unit="sequence"))
+    free = _replays(tmp_path, "d", {"scene_0000_seq_000": None})
+    with pytest.raises(BenchmarkError, match="d.json holds no originally colliding sequence"):
+        paired_avoided(free, free)

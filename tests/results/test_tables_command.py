@@ -66,7 +66,7 @@ def _avoidance(split="unseen_scenes") -> dict:
     rate = {"value": 0.5, "ci_low": 0.0, "ci_high": 1.0, "count": 1, "total": 2}
     return {"schema_version": AVOIDANCE_SCHEMA, "model": {"name": "copilot_3d_st", "views": "root", "modality": "rgb"},
             "checkpoint": "runs/x/model.pt", "split": {"name": split, "subset": f"test_{split}"},
-            "settings": {"delta_deg": 5.0, "threshold": 0.5},
+            "settings": {"delta_deg": 5.0, "threshold": 0.5, "side": "each_step"},
             "counts": {"sequences": 2},
             "policies": {p: {"avoided": rate, "false_intervention": rate} for p in ("none", "oracle", "model")}}
 
