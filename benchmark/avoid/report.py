@@ -132,7 +132,7 @@ def _side(record: Mapping[str, Any]) -> str:
 
 def _unit(record: Mapping[str, Any]) -> str:
     """What the record's intervals resample (a version-1 record resampled sequences)."""
-    return record["seeds"].get("bootstrap_unit", "sequence")
+    return record["seeds"]["bootstrap_unit"] if record["schema_version"] >= 2 else "sequence"
 
 
 def read_avoidance(path: Path) -> dict[str, Any]:
@@ -204,16 +204,16 @@ def avoidance_table(results: Sequence[Path]) -> str:
     records = [read_avoidance(path) for path in results]
     records.sort(key=lambda r: (_where(r), r["model"]["name"], str(r["checkpoint"]), r["settings"]["delta_deg"],
                                 r["settings"]["threshold"], _side(r)))
-    lines = ["| model | split | δ (°) | threshold | side | sequences | avoided % [95 % CI] | false intervention % "
-             "| oracle avoided % | none avoided % | paper avoided % |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| model | split | δ (°) | threshold | side | sequences | CI resamples | avoided % [95 % CI] "
+             "| false intervention % | oracle avoided % | none avoided % | paper avoided % |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         p, split = r["policies"], _where(r)
         paper = PAPER_AVOIDED.get(split)
         lines.append(
             f"| {r['model']['name']} ({r['model']['views']}, {r['model']['modality']}) | {split} "
             f"| {r['settings']['delta_deg']:g} | {r['settings']['threshold']:g} | {_side(r)} "
-            f"| {r['counts']['sequences']} "
+            f"| {r['counts']['sequences']} | {_unit(r)}s "
             f"| {_percent(p['model']['avoided'], ci=True)} | {_percent(p['model']['false_intervention'], ci=True)} "
             f"| {_percent(p['oracle']['avoided'], ci=False)} | {_percent(p['none']['avoided'], ci=False)} "
             f"| {'—' if paper is None else f'{100 * paper:.0f}'} |")

@@ -538,8 +538,8 @@ def test_avoidance_table_rejects_other_files(tmp_path):
 
 
 def test_avoidance_table_reads_a_version_1_record_as_the_each_step_rule(tmp_path):
-    """Records written before ``avoid.side`` existed (the committed synth_small ones) read their side at
-    every step, the only rule there was."""
+    """Records written before ``avoid.side`` and ``bootstrap.unit`` reached avoid (the committed synth_small
+    ones) read their side at every step and resampled sequences, the only rule and unit there were."""
     from benchmark.avoid.report import avoidance_table
 
     rate = {"value": 0.5, "ci_low": 0.0, "ci_high": 1.0, "count": 1, "total": 2}
@@ -547,11 +547,13 @@ def test_avoidance_table_reads_a_version_1_record_as_the_each_step_rule(tmp_path
            "checkpoint": "x/model.pt", "split": {"name": "unseen_scenes", "subset": "test_unseen_scenes"},
            "settings": {"delta_deg": 5.0, "threshold": 0.5}, "counts": {"sequences": 2},
            "policies": {p: {"avoided": rate, "false_intervention": rate} for p in ("none", "oracle", "model")}}
-    held = {**old, "schema_version": 2, "settings": {**old["settings"], "side": "hold"}}
+    held = {**old, "schema_version": 2, "settings": {**old["settings"], "side": "hold"},
+            "seeds": {"bootstrap_unit": "scene"}}
     for name, record in (("old.json", old), ("held.json", held)):
         (tmp_path / name).write_text(json.dumps(record))
     rows = avoidance_table([tmp_path / "held.json", tmp_path / "old.json"]).splitlines()[2:]
     assert [r.split(" | ")[4] for r in rows] == ["each_step", "hold"]
+    assert [r.split(" | ")[6] for r in rows] == ["sequences", "scenes"]
 
 
 def _replays(folder: Path, name: str, avoided: dict[str, bool | None], *, unit: str = "scene") -> Path:

@@ -67,7 +67,7 @@ def _avoidance(split="unseen_scenes") -> dict:
     return {"schema_version": AVOIDANCE_SCHEMA, "model": {"name": "copilot_3d_st", "views": "root", "modality": "rgb"},
             "checkpoint": "runs/x/model.pt", "split": {"name": split, "subset": f"test_{split}"},
             "settings": {"delta_deg": 5.0, "threshold": 0.5, "side": "each_step"},
-            "counts": {"sequences": 2},
+            "counts": {"sequences": 2}, "seeds": {"bootstrap_unit": "sequence"},
             "policies": {p: {"avoided": rate, "false_intervention": rate} for p in ("none", "oracle", "model")}}
 
 
