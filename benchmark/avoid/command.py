@@ -35,7 +35,7 @@ from benchmark.constants import SPLIT_TEST_SUBSET
 from benchmark.errors import BenchmarkError, unknown_name
 from benchmark.eval.checkpoint import load_model, resolve_checkpoint
 from benchmark.eval.context import DataSpec, adapter_name, prepare_data, split_name
-from benchmark.eval.evaluate import data_provenance, model_provenance, resolve_unit, split_provenance
+from benchmark.eval.evaluate import bootstrap_unit, data_provenance, model_provenance, split_provenance
 
 #: The settings that change what the controller does, and the short name a result folder gives each.
 CONTROLS: dict[str, str] = {"delta_deg": "delta", "threshold": "threshold", "side": "side"}
@@ -139,7 +139,7 @@ def avoid_command(cfg: DictConfig) -> Path:
     refuse_overwrite(result_path, hint="delete it or pass out=DIR")
     subset = "val" if on_val else SPLIT_TEST_SUBSET[split]
     ids = select_sequences(context.split.subset(subset), settings.max_sequences, seed=int(cfg.seed))
-    unit = resolve_unit(str(cfg.bootstrap.get("unit", "sequence")), subset=subset, split=context.split)
+    unit = bootstrap_unit(cfg, subset=subset, split=context.split)
     torch.set_num_threads(1)     # one step at a time, batch 1: threads only add contention
     result = run_avoidance(adapter, context.dataset, ids, delta_deg=settings.delta_deg,
                            threshold=settings.threshold, side=settings.side, n_boot=int(cfg.bootstrap.replicates),
@@ -154,7 +154,7 @@ def avoid_command(cfg: DictConfig) -> Path:
         "split": split_provenance(split, subset, context.split),
         "max_sequences": settings.max_sequences,
         "seeds": {"seed": int(cfg.seed), "bootstrap_seed": int(cfg.bootstrap.seed),
-                  "bootstrap_replicates": int(cfg.bootstrap.replicates), "bootstrap_unit": unit},
+                  "bootstrap_replicates": int(cfg.bootstrap.replicates), "bootstrap_unit": result.bootstrap_unit},
         "figures": [str(p.relative_to(out_dir)) for p in figures],
         "total_wall_s": round(time.perf_counter() - started, 2),
         "provenance": provenance()})

@@ -38,7 +38,7 @@ from benchmark.avoid.replay import ReplayStart, SceneReplay, ViewRenderer, check
 from benchmark.constants import HORIZON, WINDOW
 from benchmark.data.format import Dataset
 from benchmark.errors import ID_LIST_LIMIT, BenchmarkError, unknown_name
-from benchmark.metrics.bootstrap import UNITS, percentile_interval, replicate_weights
+from benchmark.metrics.bootstrap import UNITS, ratio_interval, replicate_weights
 
 #: The paper's controls (Algorithm 1): turn 5 degrees per step while the collision probability is >= 0.5.
 DEFAULT_DELTA_DEG = 5.0
@@ -145,12 +145,7 @@ def _rate(flags: np.ndarray, members: np.ndarray, weights: list[np.ndarray]) -> 
     count = int((flags & members).sum())
     if total == 0:
         return Rate(count=0, total=0, value=None, ci_low=None, ci_high=None)
-    reps = []
-    for w in weights:
-        den = w @ members.astype(np.float32)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            reps.append(np.where(den > 0, (w @ (flags & members).astype(np.float32)) / den, np.nan))
-    ci = percentile_interval(np.concatenate(reps)) if reps else None
+    ci = ratio_interval(weights, flags & members, members)
     return Rate(count=count, total=total, value=count / total,
                 ci_low=None if ci is None else ci[0], ci_high=None if ci is None else ci[1])
 

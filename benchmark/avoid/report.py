@@ -21,7 +21,7 @@ from benchmark.atomic import atomic_write_bytes, read_json  # noqa: E402
 from benchmark.constants import PAPER_AVOIDED  # noqa: E402
 from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
-from benchmark.metrics.bootstrap import percentile_interval, replicate_weights  # noqa: E402
+from benchmark.metrics.bootstrap import ratio_interval, replicate_weights  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo
@@ -36,9 +36,11 @@ RUN_LAYOUT = f"<data>/<protocol>/<run>/<split>/{RESULT_FILE}"
 BOARD_DIR = "avoidance"
 BOARD_TABLE = "avoidance.md"
 SCHEMA_VERSION = 2
-#: Version 1 records predate ``avoid.side``: their model policy read its side at every step.
-SIDE_OF_VERSION_1 = "each_step"
 READABLE_VERSIONS = (1, SCHEMA_VERSION)
+#: What version 2 added, as a version-1 record had it: its model policy read the side at every step
+#: and its intervals resampled sequences.
+VERSION_1_SETTINGS = {"side": "each_step"}
+VERSION_1_SEEDS = {"bootstrap_unit": "sequence"}
 #: The paper's avoided shares (Sec. 5.4), by the benchmark split they correspond to.
 POLICY_STYLE: dict[str, tuple[str, str]] = {"none": ("tab:orange", "original (no assistance)"),
                                             "oracle": ("tab:green", "oracle"),
@@ -106,8 +108,8 @@ def plot_examples(result: AvoidanceResult, plans: Mapping[str, ScenePlan], out_d
     paths = []
     for i in sorted(chosen):
         sid = result.sequence_ids[i]
-        scene = sid.rsplit("_seq_", 1)[0]
-        paths.append(plot_sequence(plans[scene], [o[i] for o in result.outcomes.values()], out_dir / f"{sid}.png"))
+        paths.append(plot_sequence(plans[_scene_of(sid)], [o[i] for o in result.outcomes.values()],
+                                   out_dir / f"{sid}.png"))
     return paths
 
 
@@ -125,21 +127,20 @@ def _where(record: Mapping[str, Any]) -> str:
     return "val" if record["split"]["subset"] == "val" else record["split"]["name"]
 
 
-def _side(record: Mapping[str, Any]) -> str:
-    """The model policy's side rule (a version-1 record has the one rule there was then)."""
-    return record["settings"]["side"] if record["schema_version"] >= 2 else SIDE_OF_VERSION_1
-
-
-def _unit(record: Mapping[str, Any]) -> str:
-    """What the record's intervals resample (a version-1 record resampled sequences)."""
-    return record["seeds"]["bootstrap_unit"] if record["schema_version"] >= 2 else "sequence"
+def _scene_of(sequence_id: str) -> str:
+    """``scene_<i>`` of a generated ``scene_<i>_seq_<k>`` id (without the simulator that parses it)."""
+    return sequence_id.rsplit("_seq_", 1)[0]
 
 
 def read_avoidance(path: Path) -> dict[str, Any]:
+    """An ``avoidance.json`` in the current version's shape (a version-1 record gains what version 2 added)."""
     r = read_json(Path(path))
     if r.get("schema_version") not in READABLE_VERSIONS or "policies" not in r:
         raise BenchmarkError(f"{path} is not an avoidance result (schema version "
                              f"{r.get('schema_version')!r}; readable: {list(READABLE_VERSIONS)})")
+    if r["schema_version"] == 1:
+        r["settings"] = {**VERSION_1_SETTINGS, **r["settings"]}
+        r["seeds"] = {**VERSION_1_SEEDS, **r.get("seeds", {})}
     return r
 
 
@@ -169,7 +170,7 @@ def paired_avoided(first: Path, second: Path, *, n_boot: int = 1000, seed: int =
     both results are resampled with the same replicate weights, over the unit their intervals used
     (scenes, then sequences within them, on unseen scenes), so the interval is that of the difference."""
     records = [read_avoidance(first), read_avoidance(second)]
-    units = {_unit(r) for r in records}
+    units = {r["seeds"]["bootstrap_unit"] for r in records}
     if len(units) > 1:
         raise BenchmarkError(f"{first} and {second} resample different units ({', '.join(sorted(units))}); "
                              "re-run one with the other's bootstrap.unit")
@@ -184,14 +185,9 @@ def paired_avoided(first: Path, second: Path, *, n_boot: int = 1000, seed: int =
     avoided = [np.array([colliding[k] and b[s]["model"]["collision_step"] is None for k, s in enumerate(ids)])
                for b in by_id]
     (unit,) = units
-    clusters = np.unique([s.rsplit("_seq_", 1)[0] for s in ids], return_inverse=True)[1] if unit == "scene" else None
+    clusters = np.unique([_scene_of(s) for s in ids], return_inverse=True)[1] if unit == "scene" else None
     gain = avoided[1].astype(np.float32) - avoided[0].astype(np.float32)
-    reps = []
-    for w in replicate_weights(len(ids), n_boot=n_boot, seed=seed, clusters=clusters):
-        den = w @ colliding.astype(np.float32)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            reps.append(np.where(den > 0, (w @ gain) / den, np.nan))
-    ci = percentile_interval(np.concatenate(reps)) if reps else None
+    ci = ratio_interval(replicate_weights(len(ids), n_boot=n_boot, seed=seed, clusters=clusters), gain, colliding)
     return PairedAvoided(colliding=int(colliding.sum()), both=int((avoided[0] & avoided[1]).sum()),
                          first_only=int((avoided[0] & ~avoided[1]).sum()),
                          second_only=int((avoided[1] & ~avoided[0]).sum()),
@@ -203,7 +199,7 @@ def avoidance_table(results: Sequence[Path]) -> str:
     """Markdown: one row per ``avoidance.json`` (sorted by split, model), beside the paper's share."""
     records = [read_avoidance(path) for path in results]
     records.sort(key=lambda r: (_where(r), r["model"]["name"], str(r["checkpoint"]), r["settings"]["delta_deg"],
-                                r["settings"]["threshold"], _side(r)))
+                                r["settings"]["threshold"], r["settings"]["side"]))
     lines = ["| model | split | δ (°) | threshold | side | sequences | CI resamples | avoided % [95 % CI] "
              "| false intervention % | oracle avoided % | none avoided % | paper avoided % |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -212,8 +208,8 @@ def avoidance_table(results: Sequence[Path]) -> str:
         paper = PAPER_AVOIDED.get(split)
         lines.append(
             f"| {r['model']['name']} ({r['model']['views']}, {r['model']['modality']}) | {split} "
-            f"| {r['settings']['delta_deg']:g} | {r['settings']['threshold']:g} | {_side(r)} "
-            f"| {r['counts']['sequences']} | {_unit(r)}s "
+            f"| {r['settings']['delta_deg']:g} | {r['settings']['threshold']:g} | {r['settings']['side']} "
+            f"| {r['counts']['sequences']} | {r['seeds']['bootstrap_unit']}s "
             f"| {_percent(p['model']['avoided'], ci=True)} | {_percent(p['model']['false_intervention'], ci=True)} "
             f"| {_percent(p['oracle']['avoided'], ci=False)} | {_percent(p['none']['avoided'], ci=False)} "
             f"| {'—' if paper is None else f'{100 * paper:.0f}'} |")

@@ -12,7 +12,7 @@ products.
 """
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 import pandas as pd
@@ -84,3 +84,16 @@ def percentile_interval(replicates: np.ndarray) -> tuple[float, float] | None:
     tail = 100 * (1 - CI_LEVEL) / 2
     low, high = np.percentile(finite, [tail, 100 - tail])
     return float(low), float(high)
+
+
+def ratio_interval(weights: Iterable[np.ndarray], numerator: np.ndarray,
+                   denominator: np.ndarray) -> tuple[float, float] | None:
+    """Percentile interval of ``sum(numerator) / sum(denominator)`` (both [S] per-sequence values) over
+    the replicate weight chunks; a replicate whose denominator is 0 is undefined (NaN) and dropped."""
+    num, den = numerator.astype(np.float32), denominator.astype(np.float32)
+    reps = []
+    for w in weights:
+        d = w @ den
+        with np.errstate(invalid="ignore", divide="ignore"):
+            reps.append(np.where(d > 0, (w @ num) / d, np.nan))
+    return percentile_interval(np.concatenate(reps)) if reps else None

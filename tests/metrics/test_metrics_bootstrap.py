@@ -178,3 +178,13 @@ def test_scene_intervals_are_wider_when_scenes_differ() -> None:
     by_scene = evaluate(WindowLabels(**base, cluster=scene.astype(str)), preds, n_boot=400, seed=0).metrics["col_acc"]
     assert by_scene.value == by_sequence.value
     assert (by_scene.ci_high - by_scene.ci_low) > 2 * (by_sequence.ci_high - by_sequence.ci_low)
+
+
+def test_ratio_interval_drops_replicates_with_an_empty_denominator():
+    from benchmark.metrics.bootstrap import ratio_interval
+
+    # replicate 1 draws only sequence 1 (denominator 0: undefined), replicate 2 only sequence 0
+    weights = [np.array([[0.0, 2.0], [2.0, 0.0]], np.float32)]
+    assert ratio_interval(weights, np.array([1.0, 0.0]), np.array([1.0, 0.0])) == (1.0, 1.0)
+    assert ratio_interval([np.array([[0.0, 2.0]], np.float32)], np.array([1.0, 0.0]), np.array([1.0, 0.0])) is None
+    assert ratio_interval([], np.array([1.0]), np.array([1.0])) is None
