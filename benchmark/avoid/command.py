@@ -1,7 +1,7 @@
 """``copilot-bench avoid``: the closed-loop experiment on one checkpoint and split.
 
 ``copilot-bench avoid model=<adapter> checkpoint=<run> split=unseen_motions|unseen_scenes [data=<tier>]
-[avoid.delta_deg=5] [avoid.threshold=0.5] [avoid.side=each_step|hold] [avoid.subset=test|val]
+[avoid.delta_deg=5] [avoid.threshold=0.5] [avoid.side=each_step|hold|coin] [avoid.subset=test|val]
 [avoid.max_sequences=N] [avoid.figures=6] [out=DIR]``
 
 Writes ``avoidance.json`` and ``avoidance/<sequence_id>.png`` into ``out`` or, by default, the
@@ -143,7 +143,7 @@ def avoid_command(cfg: DictConfig) -> Path:
     torch.set_num_threads(1)     # one step at a time, batch 1: threads only add contention
     result = run_avoidance(adapter, context.dataset, ids, delta_deg=settings.delta_deg,
                            threshold=settings.threshold, side=settings.side, n_boot=int(cfg.bootstrap.replicates),
-                           seed=int(cfg.bootstrap.seed), unit=unit)
+                           seed=int(cfg.bootstrap.seed), unit=unit, coin_seed=int(cfg.seed))
     figures = plot_examples(result, context.dataset.scene_plans(), out_dir / FIGURE_DIR, count=settings.figures,
                             seed=int(cfg.seed))
     payload = result_payload(result, provenance={

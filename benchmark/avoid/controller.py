@@ -29,8 +29,12 @@ from benchmark.sim.rollout import Rollout
 POLICIES: tuple[str, ...] = ("none", "oracle", "model")
 #: How the model policy picks its side (``avoid.side``): ``each_step`` reads it from every step's map
 #: (Algorithm 1); ``hold`` reads it when the gate opens and keeps it until the gate closes, so that
-#: a map that points the wrong way now and then cannot undo the turns already made.
-SIDE_RULES: tuple[str, ...] = ("each_step", "hold")
+#: a map that points the wrong way now and then cannot undo the turns already made; ``coin`` is the
+#: side-blind control of ``hold``: the same gate and persistence, the side a seeded coin's, so that
+#: ``hold`` against ``coin`` measures what the map's side adds to the gate.
+SIDE_RULES: tuple[str, ...] = ("each_step", "hold", "coin")
+#: The rules that keep the side chosen when the gate opens until it closes.
+HELD_SIDE_RULES: frozenset[str] = frozenset({"hold", "coin"})
 
 
 class Controller(Protocol):
@@ -93,15 +97,17 @@ class ModelController:
     """Algorithm 1: while ``sigmoid(col_logit) >= threshold``, turn by ``delta_rad`` away from the heatmap
     half with more mass (root view, newest frame). Input: the last WINDOW steps sampled at CONTROL_FRAMES,
     so the newest frame is the tail; each step is rendered once, at the pose the body actually had.
-    ``side`` is one of SIDE_RULES: with ``hold`` the side of the gate's first step is kept while it stays open."""
+    ``side`` is one of SIDE_RULES: with ``hold`` the side of the gate's first step is kept while it stays open;
+    with ``coin`` that side is drawn by ``numpy.random.default_rng(coin_seed)`` instead of read from the map."""
 
     def __init__(self, adapter: nn.Module, *, frames: FrameSource, delta_rad: float, threshold: float,
-                 side: str = "each_step") -> None:
+                 side: str = "each_step", coin_seed: int = 0) -> None:
         if side not in SIDE_RULES:
             raise unknown_name("avoid.side", side, SIDE_RULES)
         self.adapter, self.frames, self.delta_rad, self.threshold = adapter, frames, delta_rad, threshold
         self.side = side
-        self._held: float | None = None      # hold: the sign chosen when the gate opened
+        self._coin = np.random.default_rng(coin_seed)
+        self._held: float | None = None      # hold, coin: the sign chosen when the gate opened
         self._root = list(adapter.views).index(ROOT_VIEW)
         self._cache: dict[int, torch.Tensor] = {}
         self.peak_probability: float | None = None    # highest collision probability predicted so far
@@ -132,7 +138,10 @@ class ModelController:
             return 0.0
         if self._held is not None:
             return self._held * self.delta_rad
-        sign = heatmap_turn_sign(map_probs(out.map_logits[0, self._root, -1]).numpy())
-        if self.side == "hold":
+        if self.side == "coin":
+            sign = 1.0 if self._coin.random() < 0.5 else -1.0
+        else:
+            sign = heatmap_turn_sign(map_probs(out.map_logits[0, self._root, -1]).numpy())
+        if self.side in HELD_SIDE_RULES:
             self._held = sign
         return sign * self.delta_rad

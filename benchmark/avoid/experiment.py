@@ -17,6 +17,7 @@ Rules (docs/avoid.md):
 from __future__ import annotations
 
 import time
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -135,6 +136,12 @@ def _close(*resources: ViewRenderer | SceneReplay | None) -> None:
             r.close()
 
 
+def _sequence_seed(seed: int, sequence_id: str) -> int:
+    """A seed of its own for each sequence: ``seed`` and a stable hash of the id (not Python's ``hash``,
+    which changes between processes)."""
+    return seed * 2**32 + zlib.crc32(sequence_id.encode())
+
+
 def _collision_step(value: object) -> int | None:
     return None if pd.isna(value) else int(value)
 
@@ -177,9 +184,11 @@ def check_controls(*, delta_deg: float, threshold: float, side: str = DEFAULT_SI
 def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Sequence[str], *,
                   delta_deg: float = DEFAULT_DELTA_DEG, threshold: float = DEFAULT_THRESHOLD,
                   side: str = DEFAULT_SIDE, policies: Sequence[str] = POLICIES, n_boot: int = 1000, seed: int = 0,
-                  unit: str = "sequence", progress: bool = True) -> AvoidanceResult:
+                  unit: str = "sequence", coin_seed: int = 0, progress: bool = True) -> AvoidanceResult:
     """Replay ``sequence_ids`` of ``dataset`` under each policy (``none`` always runs first: it checks
     the replay reproduces the stored sequence). ``adapter`` is needed only for the ``model`` policy.
+    ``seed`` draws the bootstrap replicates; ``coin_seed`` and the sequence id draw ``side=coin``'s sides,
+    so a sequence's sides do not depend on which other sequences are replayed.
 
     The controls and the adapter are checked here for every caller; ``avoid_command`` checks them
     once more before loading data, so a bad setting fails before a dataset is generated."""
@@ -226,7 +235,8 @@ def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Seq
                     "oracle": lambda: OracleController(delta_rad=delta_rad, collision_step=original,
                                                        contact_points=stored["contact_points"]),
                     "model": lambda: ModelController(adapter, frames=renderer, delta_rad=delta_rad,
-                                                     threshold=threshold, side=side),
+                                                     threshold=threshold, side=side,
+                                                     coin_seed=_sequence_seed(coin_seed, sid)),
                 }
                 for policy in order:
                     start = scene.start(key.sequence_index)

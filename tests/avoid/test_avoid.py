@@ -20,7 +20,7 @@ from benchmark.avoid.controller import (
     heatmap_turn_sign,
     turn_sign,
 )
-from benchmark.avoid.experiment import SequenceOutcome, drive, run_avoidance, summarize
+from benchmark.avoid.experiment import SequenceOutcome, _sequence_seed, drive, run_avoidance, summarize
 from benchmark.avoid.replay import SceneReplay, ViewRenderer, check_replay, parse_sequence_id, synth_config
 from benchmark.constants import HORIZON, WINDOW
 from benchmark.contract import AdapterOutput
@@ -200,8 +200,40 @@ def test_model_controller_side_rule(side, second):
     assert controller.turn(rollout) == 1.0
 
 
+def test_coin_side_rule_ignores_the_map_and_holds_a_seeded_side():
+    """``coin`` is ``hold`` with the map's side replaced by a seeded coin: the same seed gives the same sides,
+    the side is kept while the gate stays open, and both sides come up over the gate's openings."""
+
+    def openings(seed: int, columns: slice) -> list[float]:
+        adapter = _FixedAdapter(3.0, columns)
+        controller = ModelController(adapter, frames=_black, delta_rad=1.0, threshold=0.5, side="coin",
+                                     coin_seed=seed)
+        rollout, sides = _FakeRollout(WINDOW), []
+        for _ in range(40):
+            adapter.col_logit = 3.0
+            first = controller.turn(rollout)
+            rollout.num_steps += 1
+            assert controller.turn(rollout) == first               # held while the gate stays open
+            adapter.col_logit = -3.0
+            rollout.num_steps += 1
+            assert controller.turn(rollout) == 0.0
+            rollout.num_steps += 1
+            sides.append(first)
+        return sides
+
+    left_map = openings(7, slice(0, 10))
+    assert left_map == openings(7, slice(IMAGE - 10, IMAGE))        # the map does not matter
+    assert left_map != openings(8, slice(0, 10))
+    assert set(left_map) == {-1.0, 1.0}
+
+
+def test_coin_sides_depend_on_the_sequence_not_on_the_others_replayed():
+    assert _sequence_seed(3, "s0001_q0002") == _sequence_seed(3, "s0001_q0002")
+    assert len({_sequence_seed(s, q) for s in (0, 1) for q in ("s0001_q0002", "s0001_q0003")}) == 4
+
+
 def test_model_controller_names_an_unknown_side_rule():
-    with pytest.raises(BenchmarkError, match="^unknown avoid.side 'sticky'.*each_step, hold"):
+    with pytest.raises(BenchmarkError, match="^unknown avoid.side 'sticky'.*coin, each_step, hold"):
         ModelController(_FixedAdapter(3.0, slice(0, 10)), frames=_black, delta_rad=1.0, threshold=0.5,
                         side="sticky")
 
@@ -365,7 +397,7 @@ def test_run_avoidance_errors(tiny):
         run_avoidance(None, tiny, ids)
     with pytest.raises(BenchmarkError, match="unknown sequence 'scene_0000_seq_077'"):
         run_avoidance(None, tiny, ["scene_0000_seq_077"], policies=("none",))
-    with pytest.raises(BenchmarkError, match="unknown avoid.side 'keep'.*each_step, hold"):
+    with pytest.raises(BenchmarkError, match="unknown avoid.side 'keep'.*coin, each_step, hold"):
         run_avoidance(None, tiny, ids, side="keep")
     with pytest.raises(BenchmarkError, match="unknown bootstrap unit 'room'. Valid: scene, sequence"):
         run_avoidance(None, tiny, ids, unit="room")
@@ -502,7 +534,7 @@ def test_avoid_command_errors(tmp_path):
         avoid_command(_cfg(root, run, out, threshold=0))
     with pytest.raises(BenchmarkError, match="unknown avoid.subset 'train'.*test, val"):
         avoid_command(_cfg(root, run, out, subset="train"))
-    with pytest.raises(BenchmarkError, match="unknown avoid.side 'keep'.*each_step, hold"):
+    with pytest.raises(BenchmarkError, match="unknown avoid.side 'keep'.*coin, each_step, hold"):
         avoid_command(_cfg(root, run, out, side="keep"))
 
 
@@ -597,3 +629,21 @@ def test_paired_avoided_refuses_what_cannot_be_paired(tmp_path):
     free = _replays(tmp_path, "d", {"scene_0000_seq_000": None})
     with pytest.raises(BenchmarkError, match="d.json holds no originally colliding sequence"):
         paired_avoided(free, free)
+
+
+def test_coin_policy_in_the_simulator_is_reproducible(tiny):
+    """``side=coin`` reaches the simulator with a side drawn per sequence: the same ``coin_seed`` replays the
+    same path, and with the gate always open one draw steers the whole walk."""
+    free = tiny.sequences.loc[tiny.sequences["collision_step"].isna()].sort_values("num_steps")
+    if free.empty:
+        pytest.skip("this synth_tiny has no collision-free sequence")
+    sid = free["sequence_id"].iloc[0]
+
+    def replay(coin_seed: int):
+        return run_avoidance(_FixedAdapter(3.0, slice(0, 10)), tiny, [sid], policies=("none", "model"), n_boot=0,
+                             side="coin", coin_seed=coin_seed, progress=False)
+
+    first = replay(5)
+    walk = first.outcomes["model"][0]
+    assert first.side == "coin" and walk.interventions == walk.steps - WINDOW
+    np.testing.assert_array_equal(walk.path, replay(5).outcomes["model"][0].path)
