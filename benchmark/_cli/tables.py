@@ -21,6 +21,7 @@ def main(cfg) -> None:
     new = collect_results([runs]) if runs.exists() else []    # a fresh clone has no runs/
     with staged_folder(board, what="tables") as staging:       # a failure leaves the board as it was
         publish_results(new, staging)
-        written = [*build_tables(collect_results([staging]), staging), *publish_avoidance(runs, staging)]
+        avoidance = publish_avoidance(runs, staging)       # first: each board's README shows its table
+        written = [*build_tables(collect_results([staging]), staging), *avoidance]
     for path in written:
         print(board / path.relative_to(staging))

@@ -22,6 +22,7 @@ from benchmark.constants import PAPER_AVOIDED  # noqa: E402
 from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
 from benchmark.metrics.bootstrap import ratio_interval, replicate_weights  # noqa: E402
+from benchmark.results.publish import AVOIDANCE_DIR, AVOIDANCE_TABLE  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo
@@ -32,9 +33,6 @@ FIGURE_DIR = "avoidance"
 #: Where `avoid` leaves its result by default, relative to the runs folder (``<split>`` is followed by the
 #: controls that differ from the paper's: benchmark.avoid.command.result_folder).
 RUN_LAYOUT = f"<data>/<protocol>/<run>/<split>/{RESULT_FILE}"
-#: Leaderboard folder (under ``<data>/<protocol>/``) of the published avoidance results, and their table.
-BOARD_DIR = "avoidance"
-BOARD_TABLE = "avoidance.md"
 SCHEMA_VERSION = 2
 READABLE_VERSIONS = (1, SCHEMA_VERSION)
 #: What version 2 added, as a version-1 record had it: its model policy read the side at every step
@@ -231,10 +229,11 @@ def publish_avoidance(runs_root: Path, leaderboards_root: Path) -> list[Path]:
             raise BenchmarkError(f"{found}: an avoidance result under {runs_root} must lie at {RUN_LAYOUT} "
                                  "(where avoid puts it without out=); move or delete it")
         data, protocol, run, split, _ = parts
-        atomic_write_bytes(leaderboards_root / data / protocol / BOARD_DIR / f"{run}__{split}.json", found.read_bytes())
+        copy = leaderboards_root / data / protocol / AVOIDANCE_DIR / f"{run}__{split}.json"
+        atomic_write_bytes(copy, found.read_bytes())
     written = []
-    for folder in sorted({p.parent for p in leaderboards_root.glob(f"*/*/{BOARD_DIR}/*.json")}):
-        table = folder.parent / BOARD_TABLE
+    for folder in sorted({p.parent for p in leaderboards_root.glob(f"*/*/{AVOIDANCE_DIR}/*.json")}):
+        table = folder.parent / AVOIDANCE_TABLE
         atomic_write_bytes(table, avoidance_table(sorted(folder.glob("*.json"))).encode())
         written.append(table)
     return written

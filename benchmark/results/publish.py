@@ -12,6 +12,11 @@ from benchmark.results.runs import ARTIFACT_NAMES
 from benchmark.results.schema import RESULT_FILE, ResultRecord, load_result
 from benchmark.results.table_specs import RowKey
 
+#: A board folder's published closed-loop results (``<data>/<protocol>/avoidance/*.json``) and the table
+#: made from them (``benchmark.avoid.report.publish_avoidance``); the board's README shows the table.
+AVOIDANCE_DIR = "avoidance"
+AVOIDANCE_TABLE = "avoidance.md"
+
 
 def collect_results(sources: Sequence[Path]) -> list[Path]:
     """Result files under ``sources``: run folders' ``result.json`` (recursively) and

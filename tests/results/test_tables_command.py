@@ -199,3 +199,22 @@ def test_tables_never_deletes_a_staging_path_it_did_not_make(kind, tmp_path, cap
         main(["tables", f"paths.runs={runs}", f"out={mine}"])
     assert f"{in_the_way} is in the way of staging and was not made by copilot-bench" in capsys.readouterr().err
     assert (precious / "notes.txt").read_text() == "mine" and (in_the_way / "notes.txt").read_text() == "mine"
+
+
+def test_the_board_readme_shows_the_avoidance_table_and_lists_every_file(tmp_path):
+    """``tables`` writes each board's avoidance table before its README, which shows it; the README lists
+    every file of the folder, those other commands made (a budget curve) too. No avoidance, no section."""
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    run = _run(runs, "copilot_4d_stv_full-all-rgb-map-tiny-seed0")
+    args = ["tables", f"paths.runs={runs}", f"paths.leaderboards={boards}"]
+    main(args)
+    board = boards / "synth-tiny" / "cpu"
+    assert "## Closed-loop avoidance" not in (board / "README.md").read_text()
+    (run / "avoidance.json").write_text(json.dumps(_avoidance("unseen_motions")))
+    (board / "budget_curve.md").write_text("| budget |\n")
+    main(args)
+    readme = (board / "README.md").read_text()
+    assert "## Closed-loop avoidance" in readme and (board / "avoidance.md").read_text() in readme
+    assert readme.index("## Closed-loop avoidance") < readme.index("## Every table and picture")
+    for name in ("avoidance.md", "budget_curve.md", "table1.md"):
+        assert f"- [{name}]({name})" in readme
