@@ -21,10 +21,9 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from benchmark.atomic import refuse_overwrite, sha256_file, write_once_json
-from benchmark.avoid.controller import check_model_for_avoid
+from benchmark.avoid.controller import DEFAULT_SIDE, check_model_for_avoid
 from benchmark.avoid.experiment import (
     DEFAULT_DELTA_DEG,
-    DEFAULT_SIDE,
     DEFAULT_THRESHOLD,
     AvoidanceResult,
     check_controls,

@@ -33,8 +33,16 @@ POLICIES: tuple[str, ...] = ("none", "oracle", "model")
 #: side-blind control of ``hold``: the same gate and persistence, the side a seeded coin's, so that
 #: ``hold`` against ``coin`` measures what the map's side adds to the gate.
 SIDE_RULES: tuple[str, ...] = ("each_step", "hold", "coin")
+#: Algorithm 1's rule, the paper's controller.
+DEFAULT_SIDE = "each_step"
 #: The rules that keep the side chosen when the gate opens until it closes.
 HELD_SIDE_RULES: frozenset[str] = frozenset({"hold", "coin"})
+
+
+def check_side(side: str) -> None:
+    """``side`` must name one of SIDE_RULES (``avoid.side``)."""
+    if side not in SIDE_RULES:
+        raise unknown_name("avoid.side", side, SIDE_RULES)
 
 
 class Controller(Protocol):
@@ -101,9 +109,8 @@ class ModelController:
     with ``coin`` that side is drawn by ``numpy.random.default_rng(coin_seed)`` instead of read from the map."""
 
     def __init__(self, adapter: nn.Module, *, frames: FrameSource, delta_rad: float, threshold: float,
-                 side: str = "each_step", coin_seed: int = 0) -> None:
-        if side not in SIDE_RULES:
-            raise unknown_name("avoid.side", side, SIDE_RULES)
+                 side: str = DEFAULT_SIDE, coin_seed: int = 0) -> None:
+        check_side(side)
         self.adapter, self.frames, self.delta_rad, self.threshold = adapter, frames, delta_rad, threshold
         self.side = side
         self._coin = np.random.default_rng(coin_seed)

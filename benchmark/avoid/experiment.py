@@ -27,13 +27,14 @@ from torch import nn
 from tqdm import tqdm
 
 from benchmark.avoid.controller import (
+    DEFAULT_SIDE,
     POLICIES,
-    SIDE_RULES,
     Controller,
     ModelController,
     NoController,
     OracleController,
     check_model_for_avoid,
+    check_side,
 )
 from benchmark.avoid.replay import ReplayStart, SceneReplay, ViewRenderer, check_replay, parse_sequence_id, synth_config
 from benchmark.constants import HORIZON, WINDOW
@@ -44,7 +45,6 @@ from benchmark.metrics.bootstrap import UNITS, ratio_interval, replicate_weights
 #: The paper's controls (Algorithm 1): turn 5 degrees per step while the collision probability is >= 0.5.
 DEFAULT_DELTA_DEG = 5.0
 DEFAULT_THRESHOLD = 0.5
-DEFAULT_SIDE = "each_step"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -177,8 +177,7 @@ def check_controls(*, delta_deg: float, threshold: float, side: str = DEFAULT_SI
         raise BenchmarkError(f"avoid.delta_deg must be > 0, got {delta_deg}")
     if not 0 < threshold <= 1:
         raise BenchmarkError(f"avoid.threshold must be in (0, 1], got {threshold}")
-    if side not in SIDE_RULES:
-        raise unknown_name("avoid.side", side, SIDE_RULES)
+    check_side(side)
 
 
 def run_avoidance(adapter: nn.Module | None, dataset: Dataset, sequence_ids: Sequence[str], *,
