@@ -1,12 +1,14 @@
 """The CPU training recipe, measured one change at a time on ``val`` only (docs/protocol.md).
 
-Each variant is a list of Hydra overrides on top of ``protocol=cpu``; the script trains it
+Each variant is a list of Hydra overrides on top of ``protocol=cpu`` on the tier it names
+(``data``: synth_small unless it says otherwise); the script trains it
 (never touching a test subset), then records the validation summary that selection would see:
 the best epoch under the variant's monitor and val col AUROC / Col / F1@4 there, plus the wall
 time. Trainings live under ``--runs`` (one folder per variant) and are reused when finished, so
 an interrupted campaign continues where it stopped; the summaries go to ``--out`` as JSON.
 
     .venv/bin/python research/recipe.py --model copilot_3d_st --views root before norm init ...
+    .venv/bin/python research/recipe.py --model copilot_3d_st --views root --seed 1 scenes ...
     .venv/bin/python research/recipe.py --table           # the Markdown table of every summary
 """
 from __future__ import annotations
@@ -24,7 +26,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 #: default init, weight decay on every parameter, selection by the total val loss over 256 windows.
 OLD = {"input_norm": False, "init_std": 0.0, "decay_all": True, "monitor": "val/loss", "val_batches": 8,
        "col": 1.0, "joint": 1.0, "lr": 5e-4, "epochs": 6, "size": {}, "pretrained": False, "backbone": None,
-       "joint_pos": 1.0, "init_lr_scale": 1.0, "init": None, "map": 1.0, "color": 0.0, "shuffle": 0.0}
+       "joint_pos": 1.0, "init_lr_scale": 1.0, "init": None, "map": 1.0, "color": 0.0, "shuffle": 0.0,
+       "data": "synth_small"}
 #: sha256 prefixes of the backbones shipped so far (``SHIPPED_INIT``): a variant that starts from the
 #: shipped file names the one it was measured with, so it cannot silently re-train from another.
 BACKBONE_3K, BACKBONE_12K, BACKBONE_JOINT_3K = "f427e3f7", "a1e97d6c", "ddff80fa"
@@ -130,12 +133,32 @@ VARIANTS.update({
     "cpu12_lrs0.3_joint3kcorpus": {**_J, "init": JOINT_3K_CORPUS, "backbone": BACKBONE_JOINT_3K_CORPUS},
 })
 
+#: The joint backbone pretrained on synth_scenes' 112 training scenes (the tier's ``SHIPPED_INIT``
+#: for 3D ST and 4D full), and the same pretext with the RGB channels permuted in half of its clips.
+SCENES_JOINT = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_cpu.pyth"
+SCENES_JOINT_SHUFFLE = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_shuffle0.5_cpu.pyth"
+BACKBONE_SCENES_JOINT, BACKBONE_SCENES_JOINT_SHUFFLE = "68fadc66", "SHUFFLE8"
+_SCENES = "model=copilot_4d_stv_full data=synth_scenes pretrain.steps=3000"
+INIT_FILES.update({SCENES_JOINT: _SCENES, SCENES_JOINT_SHUFFLE: f"{_SCENES} pretrain.shuffle=0.5"})
+#: The synth_scenes board's recipe (protocol=cpu as committed, chosen on synth_small's val), and the
+#: levers aimed at scene generalisation, which synth_small's val could not reward, measured again
+#: on synth_scenes' 16 held-out val scenes.
+_S = {**_J, "data": "synth_scenes", "init": SCENES_JOINT, "backbone": BACKBONE_SCENES_JOINT}
+VARIANTS.update({
+    "scenes": _S,
+    "scenes_shuffle0.5": {**_S, "shuffle": 0.5},
+    "scenes_color0.4": {**_S, "color": 0.4},
+    # The gentler fine-tune taken back out: every tensor at the full lr.
+    "scenes_lrs1": {**_S, "init_lr_scale": 1.0},
+    "scenes_joint3kshuffle": {**_S, "init": SCENES_JOINT_SHUFFLE, "backbone": BACKBONE_SCENES_JOINT_SHUFFLE},
+})
+
 
 def lever_overrides(levers: dict, model: str) -> list[str]:
     """Hydra overrides that set every lever (Time2Col has no transformer init option); ``init``
     is the variant's ``init_file``."""
     v = {**OLD, **levers}
-    out = [f"+model.options.input_norm={str(v['input_norm']).lower()}",
+    out = [f"data={v['data']}", f"+model.options.input_norm={str(v['input_norm']).lower()}",
            f"+protocol.optimizer.decay_all={str(v['decay_all']).lower()}",
            f"protocol.monitor.metric={v['monitor']}", "protocol.monitor.mode=min",
            f"protocol.limit_val_batches={v['val_batches']}", f"protocol.loss_weights.col={v['col']}",
@@ -200,8 +223,14 @@ def overrides_for(variant: str, model: str, views: str | None, model_keys: tuple
             *lever_overrides({**VARIANTS[variant], "init": init}, model)]
 
 
+def summaries_folder(variant: str) -> Path:
+    """Where a variant's summary is kept by default: beside its tier's board."""
+    return Path("leaderboards") / {**OLD, **VARIANTS[variant]}["data"] / "cpu" / "recipe"
+
+
 def train_variant(variant: str, *, model: str, views: str | None, runs: Path, out: Path,
-                  model_keys: tuple[str, ...] = ()) -> dict:
+                  model_keys: tuple[str, ...] = (), seed: int = 0) -> dict:
+    """``seed``: another training of the same variant; seed 0 keeps the name the variant was measured with."""
     from hydra import compose, initialize_config_module
 
     from benchmark.eval.context import prepare_data
@@ -209,16 +238,17 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     from benchmark.train.runner import resolve_run, train_or_reuse
 
     check_backbone(variant, getattr(get_adapter_factory(model), "SHIPPED_INIT", None))
-    tag = "-".join([model, views or "default", *(k.replace("=", "_") for k in model_keys)]) + f"__{variant}"
+    tag = ("-".join([model, views or "default", *(k.replace("=", "_") for k in model_keys)]) + f"__{variant}"
+           + (f"__seed{seed}" if seed else ""))
     with initialize_config_module("benchmark.conf", version_base="1.3"):
-        cfg = compose("config",
-                      overrides=[*overrides_for(variant, model, views, model_keys), f"paths.runs={runs / tag}"])
+        cfg = compose("config", overrides=[*overrides_for(variant, model, views, model_keys), f"seed={seed}",
+                                           f"paths.runs={runs / tag}"])
     spec = resolve_run(cfg)
     context = prepare_data(spec.data)
     started = time.perf_counter()
     _, record = train_or_reuse(spec, context)
     summary = {"variant": variant, "model": model, "views": views,
-               **({"model_keys": list(model_keys)} if model_keys else {}),
+               **({"model_keys": list(model_keys)} if model_keys else {}), **({"seed": seed} if seed else {}),
                "levers": {**OLD, **VARIANTS[variant]},
                "train_wall_s": record.get("train_wall_s"), "wall_s_this_call": round(time.perf_counter() - started, 1),
                "convergence": record.get("convergence"), "best_epoch": record.get("best_epoch")}
@@ -254,16 +284,18 @@ def _cell(summary: dict, key: str, spec: str, scale: float = 1.0) -> str:
 
 
 def table(out: Path) -> str:
-    rows = ["| model | views | variant | best epoch | val col AUROC | val Col | val F1@4 | still improving | train s |",
-            "|---|---|---|---|---|---|---|---|---|"]
+    rows = ["| model | views | variant | seed | best epoch | val col BCE | val col AUROC | val Col | val F1@4 "
+            "| still improving | train s |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     for f in sorted(out.glob("*.json")):
         if f.name.startswith(DISTILL_PREFIX):
             continue
         s = json.loads(f.read_text())
         c = s.get("convergence") or {}
         shown = " ".join([s["views"] or "default", *s.get("model_keys", [])])
-        rows.append(f"| {s['model']} | {shown} | {s['variant']} | {c.get('best_epoch')} | "
-                    f"{_cell(c, 'best_col_auroc', '.3f')} | {_cell(c, 'best_col_acc', '.1f', 100)} | "
+        bce = c.get("best_value") if c.get("monitor") == "val/col" else None
+        rows.append(f"| {s['model']} | {shown} | {s['variant']} | {s.get('seed', 0)} | {c.get('best_epoch')} | "
+                    f"{_cell({'bce': bce}, 'bce', '.3f')} | {_cell(c, 'best_col_auroc', '.3f')} | {_cell(c, 'best_col_acc', '.1f', 100)} | "
                     f"{_cell(c, 'best_f1@4', '.1f', 100)} | "
                     f"{c.get('still_improving')} | {s['train_wall_s']} |")
     return "\n".join(rows)
@@ -277,7 +309,9 @@ def main() -> None:
     parser.add_argument("--model-key", action="append", default=[], metavar="KEY=VALUE",
                         help="a further model setting, e.g. map=false or modality=depth (repeatable)")
     parser.add_argument("--runs", type=Path, default=Path("runs-recipe"))
-    parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu/recipe"))
+    parser.add_argument("--seed", type=int, default=0, help="the training's seed (another draw of each variant)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="where the summaries go (default: leaderboards/<the variant's tier>/cpu/recipe)")
     parser.add_argument("--table", action="store_true", help="print the summaries as a Markdown table")
     parser.add_argument("--stats", type=Path, metavar="DATASET", help="print input statistics of a dataset folder")
     args = parser.parse_args()
@@ -288,12 +322,12 @@ def main() -> None:
     if unknown:
         parser.error(f"unknown variant {unknown[0]!r}; valid: {', '.join(VARIANTS)}")
     for variant in args.variants:
-        train_variant(variant, model=args.model, views=args.views, runs=args.runs, out=args.out,
-                      model_keys=tuple(args.model_key))
+        train_variant(variant, model=args.model, views=args.views, runs=args.runs,
+                      out=args.out or summaries_folder(variant), model_keys=tuple(args.model_key), seed=args.seed)
     if args.stats:
         print(json.dumps(input_stats(args.stats)))
     if args.table:
-        print(table(args.out))
+        print(table(args.out or summaries_folder(args.variants[0] if args.variants else "before")))
 
 
 if __name__ == "__main__":
