@@ -228,9 +228,15 @@ def summaries_folder(variant: str) -> Path:
     return Path("leaderboards") / {**OLD, **VARIANTS[variant]}["data"] / "cpu" / "recipe"
 
 
+def run_tag(variant: str, *, model: str, views: str | None, model_keys: tuple[str, ...] = (), seed: int = 0) -> str:
+    """A training's folder and summary name; seed 0 keeps the name the variant was measured with."""
+    return ("-".join([model, views or "default", *(k.replace("=", "_") for k in model_keys)]) + f"__{variant}"
+            + (f"__seed{seed}" if seed else ""))
+
+
 def train_variant(variant: str, *, model: str, views: str | None, runs: Path, out: Path,
                   model_keys: tuple[str, ...] = (), seed: int = 0) -> dict:
-    """``seed``: another training of the same variant; seed 0 keeps the name the variant was measured with."""
+    """``seed``: another training of the same variant (``run_tag`` names it)."""
     from hydra import compose, initialize_config_module
 
     from benchmark.eval.context import prepare_data
@@ -238,8 +244,7 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     from benchmark.train.runner import resolve_run, train_or_reuse
 
     check_backbone(variant, getattr(get_adapter_factory(model), "SHIPPED_INIT", None))
-    tag = ("-".join([model, views or "default", *(k.replace("=", "_") for k in model_keys)]) + f"__{variant}"
-           + (f"__seed{seed}" if seed else ""))
+    tag = run_tag(variant, model=model, views=views, model_keys=model_keys, seed=seed)
     with initialize_config_module("benchmark.conf", version_base="1.3"):
         cfg = compose("config", overrides=[*overrides_for(variant, model, views, model_keys), f"seed={seed}",
                                            f"paths.runs={runs / tag}"])
@@ -295,8 +300,8 @@ def table(out: Path) -> str:
         shown = " ".join([s["views"] or "default", *s.get("model_keys", [])])
         bce = c.get("best_value") if c.get("monitor") == "val/col" else None
         rows.append(f"| {s['model']} | {shown} | {s['variant']} | {s.get('seed', 0)} | {c.get('best_epoch')} | "
-                    f"{_cell({'bce': bce}, 'bce', '.3f')} | {_cell(c, 'best_col_auroc', '.3f')} | {_cell(c, 'best_col_acc', '.1f', 100)} | "
-                    f"{_cell(c, 'best_f1@4', '.1f', 100)} | "
+                    f"{_cell({'bce': bce}, 'bce', '.3f')} | {_cell(c, 'best_col_auroc', '.3f')} | "
+                    f"{_cell(c, 'best_col_acc', '.1f', 100)} | {_cell(c, 'best_f1@4', '.1f', 100)} | "
                     f"{c.get('still_improving')} | {s['train_wall_s']} |")
     return "\n".join(rows)
 

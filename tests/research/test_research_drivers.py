@@ -1,5 +1,6 @@
 """The research drivers under research/ (recipe, distill probe, budget curve): they refuse bad arguments
 before any training starts and compute what their tables show; marked ``research``."""
+import json
 from pathlib import Path
 
 import pytest
@@ -227,3 +228,28 @@ def test_research_drivers_use_only_public_names_of_the_harness():
                 continue
             private += [f"{path.name}:{node.lineno} {p}" for p in parts if p.startswith("_")]
     assert sorted((ROOT / "research").glob("*.py")) and not private, private
+
+
+def test_recipe_variants_name_their_tier_and_a_seed_names_its_own_training():
+    """A variant trains on the tier it names whatever the config's default tier is (synth_small for
+    the variants measured before synth_scenes existed), and its summary goes beside that tier's board;
+    another seed is another folder, seed 0 keeping the name the variant was measured with."""
+    recipe = _script("recipe")
+    assert "data=synth_small" in recipe.overrides_for("cpu12_lrs0.3_joint3k", "copilot_3d_st", "root")
+    scenes = recipe.overrides_for("scenes", "copilot_3d_st", "root")
+    assert "data=synth_scenes" in scenes and f"model.init={recipe.SCENES_JOINT}" in scenes
+    assert recipe.summaries_folder("scenes") == Path("leaderboards/synth_scenes/cpu/recipe")
+    assert recipe.summaries_folder("final") == Path("leaderboards/synth_small/cpu/recipe")
+    assert recipe.run_tag("scenes", model="copilot_3d_st", views="root") == "copilot_3d_st-root__scenes"
+    assert recipe.run_tag("scenes", model="copilot_3d_st", views="root", seed=2) == "copilot_3d_st-root__scenes__seed2"
+    recipe.check_backbone("scenes", None)  # the committed synth_scenes backbone is the one it names
+
+
+def test_recipe_table_shows_each_seed_and_the_selection_criterion(tmp_path):
+    recipe = _script("recipe")
+    convergence = {"monitor": "val/col", "best_epoch": 10, "best_value": 0.377, "best_col_auroc": 0.866,
+                   "best_col_acc": 0.804, "best_f1@4": 0.5, "still_improving": True}
+    (tmp_path / "a.json").write_text(json.dumps({"variant": "scenes", "model": "copilot_3d_st", "views": "root",
+                                                 "seed": 2, "convergence": convergence, "train_wall_s": 103}))
+    row = recipe.table(tmp_path).splitlines()[2]
+    assert row == "| copilot_3d_st | root | scenes | 2 | 10 | 0.377 | 0.866 | 80.4 | 50.0 | True | 103 |"
