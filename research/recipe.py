@@ -137,7 +137,7 @@ VARIANTS.update({
 #: for 3D ST and 4D full), and the same pretext with the RGB channels permuted in half of its clips.
 SCENES_JOINT = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_cpu.pyth"
 SCENES_JOINT_SHUFFLE = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_shuffle0.5_cpu.pyth"
-BACKBONE_SCENES_JOINT, BACKBONE_SCENES_JOINT_SHUFFLE = "68fadc66", "SHUFFLE8"
+BACKBONE_SCENES_JOINT, BACKBONE_SCENES_JOINT_SHUFFLE = "68fadc66", "026ea1b6"
 _SCENES = "model=copilot_4d_stv_full data=synth_scenes pretrain.steps=3000"
 INIT_FILES.update({SCENES_JOINT: _SCENES, SCENES_JOINT_SHUFFLE: f"{_SCENES} pretrain.shuffle=0.5"})
 #: The synth_scenes board's recipe (protocol=cpu as committed, chosen on synth_small's val), and the
