@@ -151,6 +151,9 @@ VARIANTS.update({
     # The gentler fine-tune taken back out: every tensor at the full lr.
     "scenes_lrs1": {**_S, "init_lr_scale": 1.0},
     "scenes_joint3kshuffle": {**_S, "init": SCENES_JOINT_SHUFFLE, "backbone": BACKBONE_SCENES_JOINT_SHUFFLE},
+    # Both permutations, the fine-tune's and the pretext's, together.
+    "scenes_shuffle0.5_joint3kshuffle": {**_S, "shuffle": 0.5, "init": SCENES_JOINT_SHUFFLE,
+                                         "backbone": BACKBONE_SCENES_JOINT_SHUFFLE},
 })
 
 
