@@ -137,9 +137,12 @@ VARIANTS.update({
 #: for 3D ST and 4D full), and the same pretext with the RGB channels permuted in half of its clips.
 SCENES_JOINT = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_cpu.pyth"
 SCENES_JOINT_SHUFFLE = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_shuffle0.5_cpu.pyth"
-BACKBONE_SCENES_JOINT, BACKBONE_SCENES_JOINT_SHUFFLE = "68fadc66", "026ea1b6"
+#: ... and pretrained on the training scenes and synth_pretrain's 120 (232 rooms).
+SCENES_JOINT_CORPUS = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_corpus_cpu.pyth"
+BACKBONE_SCENES_JOINT, BACKBONE_SCENES_JOINT_SHUFFLE, BACKBONE_SCENES_JOINT_CORPUS = "68fadc66", "026ea1b6", "d5d35cc4"
 _SCENES = "model=copilot_4d_stv_full data=synth_scenes pretrain.steps=3000"
-INIT_FILES.update({SCENES_JOINT: _SCENES, SCENES_JOINT_SHUFFLE: f"{_SCENES} pretrain.shuffle=0.5"})
+INIT_FILES.update({SCENES_JOINT: _SCENES, SCENES_JOINT_SHUFFLE: f"{_SCENES} pretrain.shuffle=0.5",
+                   SCENES_JOINT_CORPUS: f"{_SCENES} pretrain.corpus=synth_pretrain"})
 #: The synth_scenes board's recipe (protocol=cpu as committed, chosen on synth_small's val), and the
 #: levers aimed at scene generalisation, which synth_small's val could not reward, measured again
 #: on synth_scenes' 16 held-out val scenes.
@@ -151,6 +154,7 @@ VARIANTS.update({
     # The gentler fine-tune taken back out: every tensor at the full lr.
     "scenes_lrs1": {**_S, "init_lr_scale": 1.0},
     "scenes_joint3kshuffle": {**_S, "init": SCENES_JOINT_SHUFFLE, "backbone": BACKBONE_SCENES_JOINT_SHUFFLE},
+    "scenes_joint3kcorpus": {**_S, "init": SCENES_JOINT_CORPUS, "backbone": BACKBONE_SCENES_JOINT_CORPUS},
     # Both permutations, the fine-tune's and the pretext's, together.
     "scenes_shuffle0.5_joint3kshuffle": {**_S, "shuffle": 0.5, "init": SCENES_JOINT_SHUFFLE,
                                          "backbone": BACKBONE_SCENES_JOINT_SHUFFLE},
