@@ -161,6 +161,11 @@ VARIANTS.update({
 })
 
 
+def levers_of(variant: str) -> dict:
+    """Every lever of a variant, those it leaves at ``OLD`` included."""
+    return {**OLD, **VARIANTS[variant]}
+
+
 def lever_overrides(levers: dict, model: str) -> list[str]:
     """Hydra overrides that set every lever (Time2Col has no transformer init option); ``init``
     is the variant's ``init_file``."""
@@ -194,7 +199,7 @@ def init_file(variant: str, shipped: Path | None) -> str | None:
     shipped backbone it was measured with where its adapter now ships another (``BACKBONE_FILES``);
     None where it starts from the adapter's ``SHIPPED_INIT`` (``shipped``; a missing one is refused
     by ``check_backbone``) or at random."""
-    levers = {**OLD, **VARIANTS[variant]}
+    levers = levers_of(variant)
     if levers["init"] or levers["backbone"] is None or shipped is None:
         return levers["init"]
     moved = BACKBONE_FILES.get(levers["backbone"])
@@ -205,7 +210,7 @@ def check_backbone(variant: str, shipped: Path | None) -> None:
     """Refuse a variant measured with another backbone than the one in this checkout: its
     ``init_file``, else the adapter's ``SHIPPED_INIT`` (``shipped``; None where it ships none and
     starts at random)."""
-    levers = {**OLD, **VARIANTS[variant]}
+    levers = levers_of(variant)
     want, init = levers["backbone"], init_file(variant, shipped)
     shipped = Path(init) if init else shipped
     if want is None or shipped is None:
@@ -231,8 +236,10 @@ def overrides_for(variant: str, model: str, views: str | None, model_keys: tuple
 
 
 def summaries_folder(variant: str) -> Path:
-    """Where a variant's summary is kept by default: beside its tier's board."""
-    return Path("leaderboards") / {**OLD, **VARIANTS[variant]}["data"] / "cpu" / "recipe"
+    """Where a variant's summary is kept by default: in its tier's board."""
+    from benchmark.results.publish import board_folder
+
+    return board_folder(Path("leaderboards"), levers_of(variant)["data"], "cpu") / "recipe"
 
 
 def run_tag(variant: str, *, model: str, views: str | None, model_keys: tuple[str, ...] = (), seed: int = 0) -> str:
@@ -261,7 +268,7 @@ def train_variant(variant: str, *, model: str, views: str | None, runs: Path, ou
     _, record = train_or_reuse(spec, context)
     summary = {"variant": variant, "model": model, "views": views,
                **({"model_keys": list(model_keys)} if model_keys else {}), **({"seed": seed} if seed else {}),
-               "levers": {**OLD, **VARIANTS[variant]},
+               "levers": levers_of(variant),
                "train_wall_s": record.get("train_wall_s"), "wall_s_this_call": round(time.perf_counter() - started, 1),
                "convergence": record.get("convergence"), "best_epoch": record.get("best_epoch")}
     out.mkdir(parents=True, exist_ok=True)
@@ -305,9 +312,9 @@ def table(out: Path) -> str:
         s = json.loads(f.read_text())
         c = s.get("convergence") or {}
         shown = " ".join([s["views"] or "default", *s.get("model_keys", [])])
-        bce = c.get("best_value") if c.get("monitor") == "val/col" else None
+        bce = _cell(c, "best_value", ".3f") if c.get("monitor") == "val/col" else "—"
         rows.append(f"| {s['model']} | {shown} | {s['variant']} | {s.get('seed', 0)} | {c.get('best_epoch')} | "
-                    f"{_cell({'bce': bce}, 'bce', '.3f')} | {_cell(c, 'best_col_auroc', '.3f')} | "
+                    f"{bce} | {_cell(c, 'best_col_auroc', '.3f')} | "
                     f"{_cell(c, 'best_col_acc', '.1f', 100)} | {_cell(c, 'best_f1@4', '.1f', 100)} | "
                     f"{c.get('still_improving')} | {s['train_wall_s']} |")
     return "\n".join(rows)
@@ -324,7 +331,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="the training's seed (another draw of each variant)")
     parser.add_argument("--out", type=Path, default=None,
                         help="where the summaries go (default: leaderboards/<the variant's tier>/cpu/recipe)")
-    parser.add_argument("--table", action="store_true", help="print the summaries as a Markdown table")
+    parser.add_argument("--table", action="store_true",
+                        help="print the summaries of --out as a Markdown table (default: the first variant's tier)")
     parser.add_argument("--stats", type=Path, metavar="DATASET", help="print input statistics of a dataset folder")
     args = parser.parse_args()
     bad = [k for k in args.model_key if "=" not in k or not k.partition("=")[0] or not k.partition("=")[2]]
@@ -339,6 +347,7 @@ def main() -> None:
     if args.stats:
         print(json.dumps(input_stats(args.stats)))
     if args.table:
+        # ``before`` is OLD itself, so with no variant named the table is synth_small's.
         print(table(args.out or summaries_folder(args.variants[0] if args.variants else "before")))
 
 

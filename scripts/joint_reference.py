@@ -30,6 +30,7 @@ from benchmark.data.splits import split_for_dataset
 from benchmark.metrics import group_any
 from benchmark.metrics.core import WindowLabels, WindowPredictions, evaluate
 from benchmark.metrics.reference import best_constant
+from benchmark.results.publish import board_folder
 from benchmark.results.scoring import label_arrays
 
 
@@ -130,7 +131,7 @@ def main() -> None:
             "joints": [JOINTS[j] for j in best],
             "groups": [[JOINTS[j] for j in group] for group in GROUPS[n] if set(group) & set(best)],
             **{subset: _rounded(f1_of(labels[subset], best)[n]) for subset in SUBSETS}}
-    out = args.out or Path("leaderboards") / dataset.name / "cpu" / "joint_reference.json"
+    out = args.out or board_folder(Path("leaderboards"), dataset.name, "cpu") / "joint_reference.json"
     atomic_write_json(out, record)
     print(json.dumps(record["reference"], indent=1))
 

@@ -22,7 +22,7 @@ from benchmark.constants import PAPER_AVOIDED  # noqa: E402
 from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
 from benchmark.metrics.bootstrap import ratio_interval, replicate_weights  # noqa: E402
-from benchmark.results.publish import AVOIDANCE_DIR, AVOIDANCE_TABLE  # noqa: E402
+from benchmark.results.publish import AVOIDANCE_DIR, AVOIDANCE_TABLE, board_folder  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo
@@ -229,7 +229,7 @@ def publish_avoidance(runs_root: Path, leaderboards_root: Path) -> list[Path]:
             raise BenchmarkError(f"{found}: an avoidance result under {runs_root} must lie at {RUN_LAYOUT} "
                                  "(where avoid puts it without out=); move or delete it")
         data, protocol, run, split, _ = parts
-        copy = leaderboards_root / data / protocol / AVOIDANCE_DIR / f"{run}__{split}.json"
+        copy = board_folder(leaderboards_root, data, protocol) / AVOIDANCE_DIR / f"{run}__{split}.json"
         atomic_write_bytes(copy, found.read_bytes())
     written = []
     for folder in sorted({p.parent for p in leaderboards_root.glob(f"*/*/{AVOIDANCE_DIR}/*.json")}):

@@ -18,6 +18,11 @@ AVOIDANCE_DIR = "avoidance"
 AVOIDANCE_TABLE = "avoidance.md"
 
 
+def board_folder(leaderboards_root: Path, dataset: str, protocol: str) -> Path:
+    """A board's folder, ``<root>/<dataset>/<protocol>/``: its results, tables, avoidance and studies."""
+    return leaderboards_root / dataset / protocol
+
+
 def collect_results(sources: Sequence[Path]) -> list[Path]:
     """Result files under ``sources``: run folders' ``result.json`` (recursively) and
     ``leaderboards/<dataset>/<protocol>/results/*.json``; a file source is taken as is."""
@@ -54,7 +59,7 @@ def publish_results(result_files: Sequence[Path], leaderboard_root: Path) -> lis
 def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:
     source = Path(record.source)
     row = RowKey.of(record).text
-    folder = leaderboard_root / record.data.name / record.protocol / "results"
+    folder = board_folder(leaderboard_root, record.data.name, record.protocol) / "results"
     target = folder / f"{row}__{record.split.name}.json"
     if target.resolve() != source.resolve():
         for kind, artifact in record.artifacts.items():
