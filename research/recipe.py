@@ -133,10 +133,11 @@ VARIANTS.update({
     "cpu12_lrs0.3_joint3kcorpus": {**_J, "init": JOINT_3K_CORPUS, "backbone": BACKBONE_JOINT_3K_CORPUS},
 })
 
-#: The joint backbone pretrained on synth_scenes' 112 training scenes (the tier's ``SHIPPED_INIT``
-#: for 3D ST and 4D full), and the same pretext with the RGB channels permuted in half of its clips.
-SCENES_JOINT = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_cpu.pyth"
-SCENES_JOINT_SHUFFLE = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_shuffle0.5_cpu.pyth"
+#: The joint backbone pretrained on synth_scenes' 112 training scenes as synth_small's was, and the
+#: same pretext with the RGB channels permuted in half of its clips, which the tier ships for 3D ST and
+#: 4D full (its ``SHIPPED_INIT``, docs/protocol.md).
+SCENES_JOINT = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_plain_cpu.pyth"
+SCENES_JOINT_SHUFFLE = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_cpu.pyth"
 #: ... and pretrained on the training scenes and synth_pretrain's 120 (232 rooms).
 SCENES_JOINT_CORPUS = "baselines/weights/timesformer_jointst_simdepth_synth_scenes_corpus_cpu.pyth"
 BACKBONE_SCENES_JOINT, BACKBONE_SCENES_JOINT_SHUFFLE, BACKBONE_SCENES_JOINT_CORPUS = "68fadc66", "026ea1b6", "d5d35cc4"
