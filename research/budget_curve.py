@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 
 from benchmark.cli import main as cli
+from benchmark.conf import default_path
 from benchmark.results.publish import board_folder
 
 SPLIT = "unseen_scenes"
@@ -174,7 +175,7 @@ def main() -> None:
     for factor in args.factors:
         run_point(args.model, factor, runs=args.runs, base_runs=args.base_runs[0], epochs=args.epochs, data=args.data)
     if args.plot:
-        out = args.out or board_folder(Path("leaderboards"), args.data, "cpu")
+        out = args.out or board_folder(default_path("leaderboards"), args.data, "cpu")
         found = points(args.data, args.runs, args.base_runs, args.base_results)
         plot(found, out / "budget_curve.png")
         (out / "budget_curve.md").write_text(f"# Budget curve ({args.data}, protocol cpu, unseen scenes)\n\n"

@@ -32,11 +32,12 @@ from sklearn.metrics import roc_auc_score  # noqa: E402
 from torch.utils.data import DataLoader, RandomSampler  # noqa: E402
 
 from baselines.backbone import depth_targets  # noqa: E402
-from benchmark.conf import compose_option  # noqa: E402
+from benchmark.conf import compose_option, default_path  # noqa: E402
 from benchmark.data.format import open_dataset  # noqa: E402
 from benchmark.data.loader import WindowDataset  # noqa: E402
 from benchmark.data.splits import split_for_dataset  # noqa: E402
 from benchmark.registry import build_adapter  # noqa: E402
+from benchmark.results.publish import board_folder  # noqa: E402
 from benchmark.train.losses import LossWeights, collision_loss  # noqa: E402
 from benchmark.train.module import parameter_groups, warmup_cosine  # noqa: E402
 
@@ -124,7 +125,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS),
                         help="which arms to train (the control is the costly half for a large model)")
-    parser.add_argument("--out", type=Path, default=Path("leaderboards/synth_small/cpu/recipe"),
+    parser.add_argument("--out", type=Path,
+                        default=board_folder(default_path("leaderboards"), "synth_small", "cpu") / "recipe",
                         help="folder of the JSON report (distill_probe__<model>-<views>__<steps>.json)")
     args = parser.parse_args()
     if args.pretrain_steps < 1:

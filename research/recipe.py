@@ -238,9 +238,10 @@ def overrides_for(variant: str, model: str, views: str | None, model_keys: tuple
 
 def summaries_folder(variant: str) -> Path:
     """Where a variant's summary is kept by default: in its tier's board."""
+    from benchmark.conf import default_path
     from benchmark.results.publish import board_folder
 
-    return board_folder(Path("leaderboards"), levers_of(variant)["data"], "cpu") / "recipe"
+    return board_folder(default_path("leaderboards"), levers_of(variant)["data"], "cpu") / "recipe"
 
 
 def run_tag(variant: str, *, model: str, views: str | None, model_keys: tuple[str, ...] = (), seed: int = 0) -> str:

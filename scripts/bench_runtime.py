@@ -31,6 +31,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from benchmark.conf import default_path
 from benchmark.profiling import parameter_count, random_batch, sync
 from benchmark.registry import build_adapter
 
@@ -44,7 +45,6 @@ MODES: dict[str, tuple[bool, torch.dtype | None]] = {
     "fp32": (False, None), "bf16": (False, torch.bfloat16),
     "compile-fp32": (True, None), "compile-bf16": (True, torch.bfloat16),
 }
-OUT = Path("leaderboards/runtime.md")
 #: Everything from this line on in the output file is hand-written and survives regeneration.
 KEEP_MARKER = "<!-- notes below this line are kept when scripts/bench_runtime.py regenerates the file -->"
 
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--devices", nargs="+", choices=["cpu", "cuda"], default=None,
                         help="default: cpu, and cuda when torch sees a GPU")
     parser.add_argument("--modes", nargs="+", choices=list(MODES), default=["fp32"])
-    parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("--out", type=Path, default=default_path("leaderboards") / "runtime.md")
     args = parser.parse_args(argv)
     if args.warmup < 1:
         parser.error(f"--warmup must be at least 1, got {args.warmup}")

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark.atomic import atomic_write_json
+from benchmark.conf import default_path
 from benchmark.constants import GROUPS, JOINTS, NUM_JOINTS, SUBSETS
 from benchmark.data.format import open_dataset
 from benchmark.data.splits import split_for_dataset
@@ -131,7 +132,7 @@ def main() -> None:
             "joints": [JOINTS[j] for j in best],
             "groups": [[JOINTS[j] for j in group] for group in GROUPS[n] if set(group) & set(best)],
             **{subset: _rounded(f1_of(labels[subset], best)[n]) for subset in SUBSETS}}
-    out = args.out or board_folder(Path("leaderboards"), dataset.name, "cpu") / "joint_reference.json"
+    out = args.out or board_folder(default_path("leaderboards"), dataset.name, "cpu") / "joint_reference.json"
     atomic_write_json(out, record)
     print(json.dumps(record["reference"], indent=1))
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -11,7 +12,8 @@ from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
 from benchmark.cli import rewrite_overrides
-from benchmark.conf import compose_option, option_names
+from benchmark.conf import compose_option, default_path, option_names
+from benchmark.errors import BenchmarkError
 from benchmark.train.experiments import entry_overrides
 from benchmark.validation import check_overrides, check_settings
 
@@ -64,6 +66,19 @@ def test_model_composes_to_its_values_before_the_base(model: str) -> None:
 def test_the_shipped_options_are_the_ones_pinned_here() -> None:
     """A new tier or model gets its own pinned values above; the bases are no options."""
     assert set(option_names("data")) == set(TIERS) and set(option_names("model")) == set(MODELS)
+
+
+def test_default_path_reads_the_shipped_folders_with_their_environment_fallbacks(monkeypatch, tmp_path) -> None:
+    monkeypatch.delenv("COPILOT_BENCH_DATA", raising=False)
+    assert (default_path("leaderboards"), default_path("runs"), default_path("data")) == (
+        Path("leaderboards"), Path("runs"), Path("data"))
+    monkeypatch.setenv("COPILOT_BENCH_DATA", str(tmp_path))
+    assert default_path("data") == tmp_path
+
+
+def test_default_path_names_the_valid_keys_for_an_unknown_one() -> None:
+    with pytest.raises(BenchmarkError, match=r"unknown paths key 'board'.*leaderboards"):
+        default_path("board")
 
 
 def test_every_group_combination_composes_and_validates() -> None:

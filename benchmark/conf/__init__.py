@@ -6,7 +6,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from benchmark.errors import BenchmarkError
+from benchmark.errors import BenchmarkError, unknown_name
 
 
 def conf_dir() -> Path:
@@ -56,3 +56,15 @@ def compose_option(group: str, name: str) -> dict[str, Any]:
                              "(its base leaves it ???); set it in that file") from None
     assert isinstance(tree, dict)
     return dict(tree.get(group) or {})
+
+
+def default_path(key: str) -> Path:
+    """A folder's shipped default, ``paths/default.yaml``'s ``key`` (``data``, ``runs``, ``leaderboards``,
+    ``pretrained``) resolved as a command resolves it, its environment fallbacks included: code that
+    composes no command config (scripts, research drivers) reads the project's folders from here."""
+    from omegaconf import OmegaConf
+
+    paths = compose_option("paths", "default")
+    if key not in paths:
+        raise unknown_name("paths key", key, sorted(paths))
+    return Path(str(OmegaConf.create(paths)[key])).expanduser()
