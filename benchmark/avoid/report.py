@@ -22,7 +22,7 @@ from benchmark.constants import PAPER_AVOIDED  # noqa: E402
 from benchmark.data.show import HEIGHT_CLASSES, draw_plan  # noqa: E402
 from benchmark.errors import BenchmarkError  # noqa: E402
 from benchmark.metrics.bootstrap import ratio_interval, replicate_weights  # noqa: E402
-from benchmark.results.publish import AVOIDANCE_DIR, AVOIDANCE_TABLE, board_folder  # noqa: E402
+from benchmark.results.publish import AVOIDANCE_DIR, AVOIDANCE_TABLE, RESULTS_DIR, board_folder  # noqa: E402
 from benchmark.sim.record import ScenePlan  # noqa: E402
 
 if TYPE_CHECKING:  # the table builder runs in `copilot-bench tables`, which should not load MuJoCo
@@ -219,6 +219,34 @@ def rate_text(rate: Rate) -> str:
     return _percent(rate.as_dict(), ci=True)
 
 
+def check_board_weights(results: Sequence[Path], board: Path) -> None:
+    """Refuse an avoidance result replayed with other weights than the board publishes for its row
+    (``results/<row>.model.pt``): after a row is retrained its old replays would otherwise stay in the
+    table beside the new numbers. A record without ``checkpoint_sha256`` (schema version 1) or of a model
+    that has no row on the board is not compared."""
+    from benchmark.atomic import sha256_file
+    from benchmark.results.runs import ARTIFACT_NAMES, row_key, views_key
+
+    published: dict[Path, str] = {}
+    for path in results:
+        record = read_avoidance(path)
+        used, model = record.get("checkpoint_sha256"), record["model"]
+        if used is None:
+            continue
+        row = row_key(str(model["name"]), views_key(model["views"]), str(model["modality"]), bool(model["map"]))
+        weights = board / RESULTS_DIR / ARTIFACT_NAMES["model"].format(row=row)
+        if not weights.is_file():
+            continue
+        if weights not in published:
+            published[weights] = sha256_file(weights)
+        if published[weights] != used:
+            raise BenchmarkError(
+                f"{path} was replayed with weights sha256 {used[:12]}…, but the board's {weights.name} is "
+                f"{published[weights][:12]}… (the row was retrained): replay it with its avoid.* settings, "
+                f"`copilot-bench avoid model={model['name']} checkpoint={weights} data={record['data']['name']} "
+                f"split={record['split']['name']}`, or delete it")
+
+
 def publish_avoidance(runs_root: Path, leaderboards_root: Path) -> list[Path]:
     """Copy each run's ``avoidance.json`` to ``<data>/<protocol>/avoidance/<run>__<split>.json`` in the
     leaderboards, then write one ``avoidance.md`` per leaderboard folder from the copies alone, so the
@@ -233,7 +261,9 @@ def publish_avoidance(runs_root: Path, leaderboards_root: Path) -> list[Path]:
         atomic_write_bytes(copy, found.read_bytes())
     written = []
     for folder in sorted({p.parent for p in leaderboards_root.glob(f"*/*/{AVOIDANCE_DIR}/*.json")}):
+        results = sorted(folder.glob("*.json"))
+        check_board_weights(results, folder.parent)
         table = folder.parent / AVOIDANCE_TABLE
-        atomic_write_bytes(table, avoidance_table(sorted(folder.glob("*.json"))).encode())
+        atomic_write_bytes(table, avoidance_table(results).encode())
         written.append(table)
     return written

@@ -16,6 +16,8 @@ from benchmark.results.table_specs import RowKey
 #: made from them (``benchmark.avoid.report.publish_avoidance``); the board's README shows the table.
 AVOIDANCE_DIR = "avoidance"
 AVOIDANCE_TABLE = "avoidance.md"
+#: A board folder's published results and the artifacts beside them (``benchmark.results.runs.ARTIFACT_NAMES``).
+RESULTS_DIR = "results"
 
 
 def board_folder(leaderboards_root: Path, dataset: str, protocol: str) -> Path:
@@ -59,7 +61,7 @@ def publish_results(result_files: Sequence[Path], leaderboard_root: Path) -> lis
 def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:
     source = Path(record.source)
     row = RowKey.of(record).text
-    folder = board_folder(leaderboard_root, record.data.name, record.protocol) / "results"
+    folder = board_folder(leaderboard_root, record.data.name, record.protocol) / RESULTS_DIR
     target = folder / f"{row}__{record.split.name}.json"
     if target.resolve() != source.resolve():
         for kind, artifact in record.artifacts.items():

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -86,6 +87,43 @@ def test_publish_avoidance_copies_results_and_rebuilds_the_table_from_them(tmp_p
     assert "| copilot_3d_st (root, rgb) | unseen_motions |" in text and "| 29 |" in text
     shutil.rmtree(runs)  # a fresh clone: the committed copies alone give the same table
     assert publish_avoidance(runs, boards) == [table] and table.read_text() == text
+
+
+def _replayed_with(runs: Path, weights: bytes, split: str = "unseen_scenes") -> Path:
+    """A schema-2 avoidance result of root 3D ST (with maps) replayed with ``weights``."""
+    import hashlib
+
+    folder = runs / "synth-tiny" / "cpu" / "copilot_3d_st-root-rgb-map-tiny-seed0" / split
+    folder.mkdir(parents=True)
+    record = _avoidance(split)
+    record["model"]["map"] = True
+    record.update(checkpoint_sha256=hashlib.sha256(weights).hexdigest(), data={"name": "synth-tiny"})
+    (folder / "avoidance.json").write_text(json.dumps(record))
+    return folder / "avoidance.json"
+
+
+def test_publish_avoidance_refuses_a_replay_of_other_weights_than_the_board_publishes(tmp_path):
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    weights = boards / "synth-tiny" / "cpu" / "results" / "copilot_3d_st-root-rgb-map.model.pt"
+    weights.parent.mkdir(parents=True)
+    weights.write_bytes(b"the board's weights")
+    _replayed_with(runs, b"the weights before the row was retrained")
+    with pytest.raises(BenchmarkError, match=r"copilot_3d_st-root-rgb-map-tiny-seed0__unseen_scenes.json was replayed "
+                                             r"with weights sha256 \w{12}…, but the board's "
+                                             r"copilot_3d_st-root-rgb-map.model.pt is \w{12}… .*`copilot-bench avoid "
+                                             r"model=copilot_3d_st checkpoint=\S+model.pt data=synth-tiny "
+                                             r"split=unseen_scenes`, or delete it"):
+        publish_avoidance(runs, boards)
+
+
+def test_publish_avoidance_takes_a_replay_of_the_boards_weights_or_of_a_model_not_on_it(tmp_path):
+    runs, boards = tmp_path / "runs", tmp_path / "leaderboards"
+    _replayed_with(runs, b"weights of a row the board does not show")
+    assert publish_avoidance(runs, boards) == [boards / "synth-tiny" / "cpu" / "avoidance.md"]
+    weights = boards / "synth-tiny" / "cpu" / "results" / "copilot_3d_st-root-rgb-map.model.pt"
+    weights.parent.mkdir(parents=True)
+    weights.write_bytes(b"weights of a row the board does not show")
+    assert publish_avoidance(tmp_path / "no-runs", boards) == [boards / "synth-tiny" / "cpu" / "avoidance.md"]
 
 
 def test_publish_avoidance_names_a_result_outside_the_run_layout(tmp_path):
