@@ -7,7 +7,7 @@ defaults:
   - _self_
 name: synth_scenes
 # What generating it took, measured (`run` says so before it generates).
-expected: "5.1 GB, 4 min 24 s at 2 workers on a 2-core AMD EPYC with nothing else running"
+expected: "5.1 GB, 4 min 24 s to 8 min 26 s at 2 workers on a 2-core AMD EPYC with nothing else running"
 # The split version `copilot-bench make-split` writes (benchmark/data/splits.py): v2, val made of whole scenes.
 split_version: 2
 generator:
