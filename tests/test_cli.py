@@ -85,7 +85,8 @@ def test_ls_experiments_and_datasets(capsys, tmp_path):
     main(["ls", "datasets", f"paths.data={tmp_path}"])
     out = capsys.readouterr().out
     assert "synth_small" in out and "not generated" in out
-    assert "160 scenes x 16 walks, seed 19, split v2; 5.1 GB, 4 min 24 s to 8 min 26 s" in out and "(the default)" in out
+    assert "160 scenes x 16 walks, seed 19, split v2; 5.1 GB, 4 min 24 s to 8 min 26 s" in out
+    assert "(the default)" in out
     main(["ls", "splits"])
     out = capsys.readouterr().out
     assert "unknown split tier" not in out and "synth_probe    no split (corpus: true" in out

@@ -30,7 +30,8 @@ TIERS = {"synth_tiny": (7, 8, 2), "synth_small": (11, 40, 60), "synth_full": (13
 TIER_EXTRAS: dict[str, dict[str, Any]] = {"synth_pretrain": {"corpus": True}, "synth_probe": {"corpus": True},
                                           "synth_scenes": {"split_version": 2}}
 #: Tier -> the generation size and time its YAML records as measured.
-EXPECTED = {"synth_scenes": "5.1 GB, 4 min 24 s to 8 min 26 s at 2 workers on a 2-core AMD EPYC with nothing else running",
+EXPECTED = {"synth_scenes": "5.1 GB, 4 min 24 s to 8 min 26 s at 2 workers on a 2-core AMD EPYC "
+                            "with nothing else running",
             "synth_small": "4.8 GB, 12 min 54 s at 2 workers on a 2-core AMD EPYC (5 min 45 s on a 2-core Intel Xeon)",
             "synth_tiny": "33 MB, 14 s on a busy 2-core AMD EPYC",
             "synth_pretrain": "2.8 GB, 6 min 49 s at 2 workers on a 2-core AMD EPYC",
