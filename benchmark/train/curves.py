@@ -33,24 +33,31 @@ LOGGERS = ("csv", "tensorboard", "none")
 LOG_DIR = "logs"
 
 
-def make_logger(name: str, train_dir: Path) -> Any:
-    """The Lightning logger(s) for ``trainer.logger``; ``none`` records no curves at all."""
-    from lightning.pytorch.loggers import CSVLogger
-
+def check_logger(name: str) -> str:
+    """``trainer.logger``, checked: a known choice whose package is installed. ``run`` checks it when it
+    resolves its config, before it generates or trains anything."""
     from benchmark.errors import BenchmarkError, unknown_name
 
     if name not in LOGGERS:
         raise unknown_name("trainer.logger", name, LOGGERS)
-    if name == "none":
+    if name == "tensorboard":
+        try:
+            import tensorboard  # noqa: F401
+        except ImportError:
+            raise BenchmarkError("trainer.logger=tensorboard needs the tensorboard package: "
+                                 "pip install -c constraints.txt -e '.[tensorboard]'") from None
+    return name
+
+
+def make_logger(name: str, train_dir: Path) -> Any:
+    """The Lightning logger(s) for ``trainer.logger``; ``none`` records no curves at all."""
+    from lightning.pytorch.loggers import CSVLogger
+
+    if check_logger(name) == "none":
         return False
     csv = CSVLogger(train_dir, name=LOG_DIR)
     if name == "csv":
         return csv
-    try:
-        import tensorboard  # noqa: F401
-    except ImportError:
-        raise BenchmarkError("trainer.logger=tensorboard needs the tensorboard package: "
-                             "pip install -c constraints.txt -e '.[tensorboard]'") from None
     from lightning.pytorch.loggers import TensorBoardLogger
 
     return [csv, TensorBoardLogger(train_dir, name=f"{LOG_DIR}_tensorboard")]

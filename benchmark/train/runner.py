@@ -45,7 +45,7 @@ class RunSpec:
     #: The protocol, resolved (read-only).
     protocol: DictConfig
     data: DataSpec
-    #: ``trainer`` as composed (Lightning's settings and the logger).
+    #: ``trainer`` as composed (Lightning's settings, and the logger, checked).
     trainer: dict[str, Any]
     seed: int
     resume: bool
@@ -61,6 +61,7 @@ class RunSpec:
 
 
 def resolve_run(cfg: DictConfig) -> RunSpec:
+    from benchmark.train.curves import check_logger
     from benchmark.train.pretrained import init_for
 
     evaluation = RunEvaluation.of(cfg)
@@ -73,6 +74,7 @@ def resolve_run(cfg: DictConfig) -> RunSpec:
     OmegaConf.set_readonly(protocol, True)
     trainer = OmegaConf.to_container(cfg.trainer, resolve=True)
     assert isinstance(trainer, dict)
+    trainer["logger"] = check_logger(str(trainer.get("logger", "csv")))
     return RunSpec(model=model, protocol=protocol, data=DataSpec.of(cfg), trainer=trainer, seed=evaluation.seed,
                    resume=bool(cfg.resume), init=init, paths=paths, loader=evaluation.loader, evaluation=evaluation)
 
@@ -243,7 +245,7 @@ def _train(spec: RunSpec, context: DataContext, identity: Mapping[str, Any], *,
             devices=trainer_cfg["devices"], num_nodes=int(trainer_cfg["num_nodes"]), strategy=trainer_cfg["strategy"],
             precision=trainer_cfg["precision"], deterministic=bool(trainer_cfg["deterministic"]),
             log_every_n_steps=int(trainer_cfg["log_every_n_steps"]), callbacks=[checkpoint, latest, resume_state],
-            logger=make_logger(str(trainer_cfg.get("logger", "csv")), paths.train_dir),
+            logger=make_logger(trainer_cfg["logger"], paths.train_dir),
             default_root_dir=paths.train_dir,
             enable_model_summary=False, num_sanity_val_steps=0,
         )

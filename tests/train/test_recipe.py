@@ -20,6 +20,7 @@ from benchmark.registry import build_adapter
 from benchmark.train.curves import convergence, draw_curves, make_logger, read_epochs
 from benchmark.train.losses import LossWeights, collision_loss
 from benchmark.train.module import parameter_groups
+from tests.cli_helpers import cli_fails
 
 
 def test_standardize_uses_the_modality_statistics():
@@ -169,6 +170,14 @@ def test_logger_choices(tmp_path):
         make_logger("jsonl", tmp_path)
     pytest.importorskip("tensorboard")
     assert [type(x).__name__ for x in make_logger("tensorboard", tmp_path)] == ["CSVLogger", "TensorBoardLogger"]
+
+
+def test_run_refuses_an_unknown_logger_before_it_generates_anything(tmp_path, capsys):
+    data = tmp_path / "data"
+    cli_fails(capsys, ["run", "model=copilot_3d_st", "model.views=root", "data=synth_tiny", "protocol=smoke",
+                       f"paths.data={data}", f"paths.runs={tmp_path / 'runs'}", "trainer.logger=jsonl"],
+              "unknown trainer.logger 'jsonl'", "csv, none, tensorboard")
+    assert not data.exists() and not (tmp_path / "runs").exists()
 
 
 def test_training_records_val_metrics_curves_and_convergence(tmp_path, tiny_data_root, capsys):
