@@ -195,7 +195,10 @@ def paired_avoided(first: Path, second: Path, *, n_boot: int = 1000, seed: int =
 
 def avoidance_table(results: Sequence[Path]) -> str:
     """Markdown: one row per ``avoidance.json`` (sorted by split, model), beside the paper's share."""
-    records = [read_avoidance(path) for path in results]
+    return _records_table([read_avoidance(path) for path in results])
+
+
+def _records_table(records: list[dict[str, Any]]) -> str:
     records.sort(key=lambda r: (_where(r), r["model"]["name"], str(r["checkpoint"]), r["settings"]["delta_deg"],
                                 r["settings"]["threshold"], r["settings"]["side"]))
     lines = ["| model | split | δ (°) | threshold | side | sequences | CI resamples | avoided % [95 % CI] "
@@ -219,22 +222,20 @@ def rate_text(rate: Rate) -> str:
     return _percent(rate.as_dict(), ci=True)
 
 
-def check_board_weights(results: Sequence[Path], board: Path) -> None:
+def check_board_weights(records: Mapping[Path, Mapping[str, Any]], board: Path) -> None:
     """Refuse an avoidance result replayed with other weights than the board publishes for its row
     (``results/<row>.model.pt``): after a row is retrained its old replays would otherwise stay in the
     table beside the new numbers. A record without ``checkpoint_sha256`` (schema version 1) or of a model
     that has no row on the board is not compared."""
     from benchmark.atomic import sha256_file
-    from benchmark.results.runs import ARTIFACT_NAMES, row_key, views_key
+    from benchmark.results.runs import ARTIFACT_NAMES, model_row_key
 
     published: dict[Path, str] = {}
-    for path in results:
-        record = read_avoidance(path)
+    for path, record in records.items():
         used, model = record.get("checkpoint_sha256"), record["model"]
         if used is None:
             continue
-        row = row_key(str(model["name"]), views_key(model["views"]), str(model["modality"]), bool(model["map"]))
-        weights = board / RESULTS_DIR / ARTIFACT_NAMES["model"].format(row=row)
+        weights = board / RESULTS_DIR / ARTIFACT_NAMES["model"].format(row=model_row_key(model))
         if not weights.is_file():
             continue
         if weights not in published:
@@ -261,9 +262,9 @@ def publish_avoidance(runs_root: Path, leaderboards_root: Path) -> list[Path]:
         atomic_write_bytes(copy, found.read_bytes())
     written = []
     for folder in sorted({p.parent for p in leaderboards_root.glob(f"*/*/{AVOIDANCE_DIR}/*.json")}):
-        results = sorted(folder.glob("*.json"))
-        check_board_weights(results, folder.parent)
+        records = {path: read_avoidance(path) for path in sorted(folder.glob("*.json"))}
+        check_board_weights(records, folder.parent)
         table = folder.parent / AVOIDANCE_TABLE
-        atomic_write_bytes(table, avoidance_table(results).encode())
+        atomic_write_bytes(table, _records_table(list(records.values())).encode())
         written.append(table)
     return written

@@ -48,11 +48,17 @@ def views_key(views: str | list[str] | tuple[str, ...]) -> str:
     return views if isinstance(views, str) else "+".join(views)
 
 
+def model_row_key(model: Mapping[str, Any]) -> str:
+    """The row key of a model config or a record's ``model`` section (``name`` or ``_target_``, views,
+    modality, map)."""
+    return row_key(str(model.get("name") or model.get("_target_")), views_key(model["views"]),
+                   str(model["modality"]), bool(model["map"]))
+
+
 def model_key(model: Mapping[str, Any], *, size: str) -> str:
     """A readable folder name for one model variant: the row key, the size and a digest of the options,
     e.g. ``copilot_4d_stv_full-all-rgb-map-cpu``."""
-    parts = [row_key(str(model.get("name") or model.get("_target_")), views_key(model["views"]),
-                     str(model["modality"]), bool(model["map"])), size]
+    parts = [model_row_key(model), size]
     options = dict(model.get("options") or {})
     if options:
         digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:8]
