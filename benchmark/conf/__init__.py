@@ -8,6 +8,26 @@ from typing import Any
 
 from benchmark.errors import BenchmarkError, unknown_name
 
+#: The resolver ``paths/default.yaml`` reads its environment fallbacks with.
+ENV_RESOLVER = "env_or"
+
+
+def _env_or(name: str, default: str) -> str:
+    """``$name``, or ``default`` when it is unset or empty: ``COPILOT_BENCH_DATA=`` means the shipped
+    folder, not the working directory (Hydra's ``oc.env`` would hand back the empty string)."""
+    import os
+
+    return os.environ.get(name) or default
+
+
+def _register_resolvers() -> None:
+    from omegaconf import OmegaConf
+
+    OmegaConf.register_new_resolver(ENV_RESOLVER, _env_or, replace=True)
+
+
+_register_resolvers()
+
 
 def conf_dir() -> Path:
     return Path(str(resources.files("benchmark.conf")))

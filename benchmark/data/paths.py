@@ -1,23 +1,18 @@
 """Where datasets live and which tiers exist (the tier configs ship in benchmark/conf/data/)."""
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from benchmark.conf import compose_option, option_names
+from benchmark.conf import compose_option, default_path, option_names
 from benchmark.errors import BenchmarkError, unknown_name
-
-DATA_ENV = "COPILOT_BENCH_DATA"
 
 
 def resolve_data_root(override: str | None) -> Path:
-    """The data folder: an explicit override, else $COPILOT_BENCH_DATA, else ./data."""
-    if override:
-        return Path(override).expanduser()
-    env = os.environ.get(DATA_ENV)
-    return Path(env).expanduser() if env else Path("data")
+    """The data folder: ``paths.data`` as given, else (unset or empty) its shipped default,
+    ``paths/default.yaml`` with its environment fallback."""
+    return Path(override).expanduser() if override else default_path("data")
 
 
 def tier_names() -> list[str]:

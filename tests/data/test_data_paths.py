@@ -4,16 +4,40 @@ from pathlib import Path
 
 import pytest
 
-from benchmark.data.paths import DATA_ENV, benchmark_tiers, check_not_corpus, load_tier_config, resolve_data_root
+from benchmark.data.paths import benchmark_tiers, check_not_corpus, load_tier_config, resolve_data_root
 from benchmark.errors import BenchmarkError
 
 
 def test_data_root_precedence(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv(DATA_ENV, raising=False)
+    monkeypatch.delenv("COPILOT_BENCH_DATA", raising=False)
+    assert resolve_data_root(None) == resolve_data_root("") == Path("data")
+    monkeypatch.setenv("COPILOT_BENCH_DATA", "")           # empty reads as unset, not as the working directory
     assert resolve_data_root(None) == Path("data")
-    monkeypatch.setenv(DATA_ENV, "/srv/d")
+    monkeypatch.setenv("COPILOT_BENCH_DATA", "/srv/d")
     assert resolve_data_root(None) == Path("/srv/d")
     assert resolve_data_root("/x") == Path("/x")
+
+
+@pytest.mark.parametrize("value", [None, "", "/srv/d"])
+def test_a_command_and_a_script_read_the_same_data_and_pretrained_folders(monkeypatch: pytest.MonkeyPatch,
+                                                                          value: str | None) -> None:
+    """A command composes ``paths`` (``cfg.paths.data``); a script calls ``default_path``: one answer,
+    the environment variable unset, empty or set."""
+    from hydra import compose, initialize_config_module
+
+    from benchmark.conf import default_path
+
+    for name in ("COPILOT_BENCH_DATA", "COPILOT_BENCH_PRETRAINED"):
+        if value is None:
+            monkeypatch.delenv(name, raising=False)
+        else:
+            monkeypatch.setenv(name, value)
+    with initialize_config_module(config_module="benchmark.conf", version_base="1.3"):
+        cfg = compose(config_name="config")
+    expected = {key: Path(value or key) for key in ("data", "pretrained")}
+    assert {key: Path(str(cfg.paths[key])) for key in expected} == expected
+    assert {key: default_path(key) for key in expected} == expected
+    assert resolve_data_root(cfg.paths.data) == expected["data"]
 
 
 def test_unknown_tier() -> None:
