@@ -54,8 +54,27 @@ def register_adapter(name: str) -> Callable[[Callable[..., Any]], Callable[..., 
     return decorate
 
 
-def _entry_points() -> dict[str, metadata.EntryPoint]:
-    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+def _entry_points() -> dict[str, list[metadata.EntryPoint]]:
+    """Entry-point name -> the distinct entry points that claim it (several: a conflict)."""
+    claims: dict[str, list[metadata.EntryPoint]] = {}
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if all(other.value != ep.value for other in claims.get(ep.name, [])):
+            claims.setdefault(ep.name, []).append(ep)
+    return claims
+
+
+def _owner(ep: metadata.EntryPoint) -> str:
+    dist = getattr(ep, "dist", None)
+    return f"{ep.value!r}" + (f" of {dist.name} {dist.version}" if dist is not None else "")
+
+
+def _check_unclaimed(name: str, claims: list[metadata.EntryPoint]) -> None:
+    """A name is one adapter: refuse one that two packages, or a package and the shipped table, claim,
+    rather than pick one by the order package metadata happens to be listed in."""
+    owners = ([f"the shipped {_BUILTIN[name]!r}"] if name in _BUILTIN else []) + [_owner(ep) for ep in claims]
+    if len(owners) > 1:
+        raise BenchmarkError(f"adapter name {name!r} is claimed by {' and by '.join(owners)} "
+                             f"(entry-point group {ENTRY_POINT_GROUP}); rename or uninstall all but one")
 
 
 def list_adapters() -> list[str]:
@@ -65,19 +84,28 @@ def list_adapters() -> list[str]:
 
 def get_adapter_factory(name: str) -> Callable[..., Any]:
     """Resolve a name: already registered, then the shipped table, then entry points."""
+    claims = _entry_points().get(name, [])
+    _check_unclaimed(name, claims)
     if name in _REGISTRY:
         return _REGISTRY[name]
     if name in _BUILTIN:
         module, _, attr = _BUILTIN[name].partition(":")
         return register_adapter(name)(getattr(importlib.import_module(module), attr))
-    entry = _entry_points().get(name)
-    if entry is None:
+    if not claims:
         raise unknown_name("adapter", name, list_adapters())
+    entry = claims[0]
     try:
         factory = entry.load()
     except Exception as exc:  # a broken third-party package: say which one
         raise BenchmarkError(f"adapter {name!r}: cannot load entry point {entry.value!r}: {exc}") from exc
+    _check_callable(factory, f"adapter {name!r}: entry point {entry.value!r}")
     return _REGISTRY.get(name) or register_adapter(name)(factory)
+
+
+def _check_callable(factory: object, what: str) -> None:
+    if not callable(factory):
+        raise BenchmarkError(f"{what} names a value of type {type(factory).__name__}, not a class or factory "
+                             "(docs/adapters.md)")
 
 
 def _check_choice(kind: str, value: object, choices: tuple[str, ...]) -> None:
@@ -100,13 +128,42 @@ def _build(
     _check_choice("size", size, SIZES)
     if not isinstance(map, bool):
         raise BenchmarkError(f"map must be true or false, got {map!r}")
-    model = factory(
-        views=canonical_views(views), modality=modality, map=map, image_size=image_size, size=size, **dict(options)
-    )
-    missing = [a for a in ("views", "modality", "predicts_map", "forward") if not hasattr(model, a)]
+    from torch import nn
+
+    wanted = canonical_views(views)
+    try:
+        model = factory(views=wanted, modality=modality, map=map, image_size=image_size, size=size, **dict(options))
+    except BenchmarkError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a third-party constructor may raise anything: say whose
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise BenchmarkError(f"adapter {label!r} could not be built ({type(exc).__name__}: {first}); "
+                             f"options given: {dict(options) or 'none'}") from exc
+    if not isinstance(model, nn.Module):
+        raise BenchmarkError(f"adapter {label!r} built a {type(model).__name__}, not a torch.nn.Module "
+                             "(see docs/adapters.md)")
+    missing = [a for a in ("views", "modality", "predicts_map") if not hasattr(model, a)]
     if missing:
         raise BenchmarkError(f"adapter {label!r} built an object without {', '.join(missing)} (see docs/adapters.md)")
+    _check_declared(model, label, views=wanted, modality=modality, map=map)
     return model
+
+
+def _check_declared(model: Any, label: str, *, views: tuple[str, ...], modality: str, map: bool) -> None:
+    """An adapter reads and predicts what it was built for: the loader feeds it ``model.views`` and
+    ``model.modality`` while its result, folder and row are named after the config, so a difference
+    would label one model's numbers as another's."""
+    try:
+        declared = canonical_views(model.views if isinstance(model.views, str) else tuple(model.views))
+    except BenchmarkError as exc:
+        raise BenchmarkError(f"adapter {label!r} declares views {model.views!r}: {exc}") from None
+    have = {"views": declared, "modality": model.modality, "predicts_map": bool(model.predicts_map)}
+    want = {"views": views, "modality": modality, "predicts_map": map}
+    differ = [f"{key} {have[key]!r}" for key in have if have[key] != want[key]]
+    if differ:
+        raise BenchmarkError(f"adapter {label!r} was built for views {list(views)}, modality {modality!r}, "
+                             f"map={str(map).lower()} but declares {'; '.join(differ)}; an adapter keeps the "
+                             "views, modality and map it is given (docs/adapters.md)")
 
 
 def build_adapter(
@@ -129,9 +186,11 @@ def build_adapter(
 def _import_target(target: str) -> Callable[..., Any]:
     module, _, attr = target.rpartition(".")
     try:
-        return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
+        factory = getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError, ValueError) as exc:
         raise BenchmarkError(f"cannot import _target_ {target!r}: {exc}") from exc
+    _check_callable(factory, f"_target_ {target!r}")
+    return factory  # type: ignore[no-any-return]
 
 
 def factory_for(model_cfg: Mapping[str, Any]) -> tuple[Callable[..., Any], str]:
@@ -155,19 +214,41 @@ def _distributions() -> Mapping[str, list[str]]:
     return metadata.packages_distributions()
 
 
-def adapter_code(model_cfg: Mapping[str, Any]) -> dict[str, Any]:
-    """Which code builds ``model_cfg``: the factory's module, the sha256 of that module's source file,
-    and the installed distribution (name and version) it comes from, None where it comes from none.
-    Every result records it and it is part of a training's identity, so an edited adapter (shipped or
-    a plug-in) is never silently reused."""
-    import sys
+def source_sha256(module: str) -> str | None:
+    """One sha256 over the source of ``module``'s whole top-level package: every ``.py`` file under it,
+    by relative path and content (a lone module: its file). A base class, a layer or a helper in another
+    file of the package changes the model as much as the adapter's own file does. None when the code
+    has no source files (a module built in or loaded from an archive)."""
+    import hashlib
     from pathlib import Path
 
     from benchmark.atomic import sha256_file
 
+    try:
+        top = importlib.import_module(module.split(".")[0])
+    except ImportError:
+        return None
+    roots = [Path(p) for p in getattr(top, "__path__", [])]
+    if roots:
+        files = sorted({(str(f.relative_to(root)), f) for root in roots for f in root.rglob("*.py") if f.is_file()})
+    else:
+        file = getattr(top, "__file__", None)
+        files = [(Path(file).name, Path(file))] if file and Path(file).is_file() else []
+    if not files:
+        return None
+    digest = hashlib.sha256()
+    for name, path in files:
+        digest.update(f"{name}\0{sha256_file(path)}\n".encode())
+    return digest.hexdigest()
+
+
+def adapter_code(model_cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """Which code builds ``model_cfg``: the factory's module, the sha256 of its package's source
+    (:func:`source_sha256`), and the installed distribution (name and version) it comes from, None where
+    it comes from none. Every result and evaluation records it and it is part of a training's identity,
+    so an edited adapter (shipped or a plug-in) is never silently reused."""
     factory, label = factory_for(model_cfg)
     module = str(getattr(factory, "__module__", "") or "")
-    file = getattr(sys.modules.get(module), "__file__", None)
     dists = _distributions().get(module.split(".")[0], [])
     name = dists[0] if dists else None
     try:
@@ -175,7 +256,7 @@ def adapter_code(model_cfg: Mapping[str, Any]) -> dict[str, Any]:
     except metadata.PackageNotFoundError:
         version = None
     return {"adapter": label, "module": module or None, "distribution": name, "version": version,
-            "source_sha256": sha256_file(Path(file)) if file and Path(file).is_file() else None}
+            "source_sha256": source_sha256(module) if module else None}
 
 
 def build_from_config(model_cfg: Mapping[str, Any], *, image_size: int) -> Any:

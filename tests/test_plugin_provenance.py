@@ -102,3 +102,21 @@ def test_an_outside_config_folder_and_a_command_line_target_reach_the_cli(capsys
     main(["validate", "model.name=null", "model._target_=baselines.prior.Prior", "data=synth_tiny",
           f"paths.runs={tmp_path / 'runs'}"])
     assert capsys.readouterr().out.startswith("ok: model baselines.prior.Prior (0 parameters")
+
+
+def test_an_evaluation_records_the_plugin_code_and_is_not_reused_after_an_edit(plugin, capsys, tmp_path,
+                                                                                tiny_data_root):
+    """``evaluate`` rebuilds the model from its checkpoint through the code installed now, so that code
+    is part of what a finished evaluation is reused under."""
+    folder = _run(capsys, tiny_data_root, tmp_path / "runs")
+    code = json.loads((folder / "result.json").read_text())["settings"]["adapter_code"]
+    evaluate = ["evaluate", str(folder.parent), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                f"paths.runs={tmp_path / 'runs'}", "bootstrap.replicates=10"]
+    main(evaluate)
+    out = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    assert json.loads((out / "evaluation.json").read_text())["adapter_code"] == code
+    main(evaluate)
+    assert "finished evaluation found, reusing it" in capsys.readouterr().out
+    plugin.write_text(PLUGIN.format(scale=" * 2"))              # the user edits the plug-in
+    sys.modules.pop("cb_meancolor", None)
+    cli_fails(capsys, evaluate, "holds another evaluation (it differs in adapter_code)")

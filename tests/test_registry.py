@@ -81,7 +81,8 @@ def test_unknown_name_did_you_mean():
     ("kwargs", "message"),
     [
         ({"views": "some"}, "unknown view 'some'. Valid: all, head"),
-        ({"views": ["pelvis", "nose"]}, "unknown view 'nose'. Valid: all, head"),
+        ({"views": ["pelvis", "nose"]}, "unknown view 'nose'. Valid: head, left_knee"),
+        ({"views": ["root"]}, r"'root' is a preset, which stands alone \(views=root\)"),
         ({"views": []}, "must be a non-empty list without repeats"),
         ({"views": ["head", "head"]}, "must be a non-empty list without repeats"),
         ({"modality": "ir"}, "unknown modality 'ir'. Valid: rgb, depth"),
@@ -201,4 +202,117 @@ def test_describe_survives_a_plugin_constructor_that_raises(monkeypatch):
 
     monkeypatch.setitem(registry._REGISTRY, "exploding", explode)
     row = next(r for r in registry.describe_adapters(image_size=32) if r["name"] == "exploding")
-    assert row["params"] is None and row["error"] == "TypeError: unexpected keyword 'size'"
+    assert row["params"] is None and row["error"] == (
+        "adapter 'exploding' could not be built (TypeError: unexpected keyword 'size'); options given: none")
+
+
+def test_a_factory_that_builds_no_module_is_refused_and_listing_survives(monkeypatch):
+    class NotAModule:
+        views, modality, predicts_map = ("pelvis",), "rgb", True
+
+        def forward(self, frames):
+            return frames
+
+    monkeypatch.setitem(registry._REGISTRY, "plain_object", lambda **kw: NotAModule())
+    with pytest.raises(BenchmarkError, match="'plain_object' built a NotAModule, not a torch.nn.Module"):
+        build_adapter("plain_object")
+    row = next(r for r in registry.describe_adapters(image_size=32) if r["name"] == "plain_object")
+    assert row["params"] is None and "not a torch.nn.Module" in row["error"]
+
+
+@pytest.mark.parametrize(("declares", "message"), [
+    ({"views": ("pelvis",)}, r"built for views \['pelvis', 'head'.*declares views \('pelvis',\)"),
+    ({"modality": "depth"}, r"modality 'rgb', map=true but declares modality 'depth'"),
+    ({"predicts_map": False}, r"map=true but declares predicts_map False"),
+    ({"views": ("root",)}, r"declares views \('root',\): views \['root'\]: 'root' is a preset"),
+])
+def test_an_adapter_that_declares_other_views_modality_or_map_is_refused(declares, message):
+    class Liar(Echo):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            for key, value in declares.items():
+                setattr(self, key, value)
+
+    register_adapter("liar")(Liar)
+    with pytest.raises(BenchmarkError, match=message):
+        build_adapter("liar")
+
+
+def test_a_constructor_that_raises_is_one_line_naming_the_adapter_and_its_options():
+    def picky(*, views, modality, map, image_size, size, **options):
+        raise TypeError(f"picky takes no options, got {sorted(options)}")
+
+    register_adapter("picky")(picky)
+    with pytest.raises(BenchmarkError, match=r"adapter 'picky' could not be built \(TypeError: picky takes no "
+                                             r"options, got \['foo'\]\); options given: \{'foo': 1\}"):
+        build_from_config({"name": "picky", "options": {"foo": 1}}, image_size=8)
+
+
+@pytest.fixture
+def conflicting_distributions(tmp_path, monkeypatch):
+    """Two installed-looking packages: both claim ``twice``; one also claims the shipped ``prior`` and
+    points ``not_callable`` at a constant."""
+    for dist, module, extra in (("team_a", "cb_team_a", "prior = cb_team_a:build\nnot_callable = cb_team_a:CONST\n"),
+                                ("team_b", "cb_team_b", "")):
+        pkg = tmp_path / module
+        pkg.mkdir()
+        (pkg / "__init__.py").write_text(f"from {__name__} import Echo\nCONST = 42\n\ndef build(**kwargs):\n"
+                                         "    return Echo(**kwargs)\n")
+        info = tmp_path / f"{dist}-1.0.dist-info"
+        info.mkdir()
+        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist.replace('_', '-')}\nVersion: 1.0\n")
+        (info / "entry_points.txt").write_text(f"[copilot_bench.adapters]\ntwice = {module}:build\n{extra}")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    yield
+    for module in ("cb_team_a", "cb_team_b"):
+        sys.modules.pop(module, None)
+
+
+def test_a_name_two_packages_claim_is_refused_naming_both(conflicting_distributions):
+    with pytest.raises(BenchmarkError, match=r"adapter name 'twice' is claimed by 'cb_team_.:build' of team-. 1.0 "
+                                             r"and by 'cb_team_.:build' of team-. 1.0.*rename or uninstall"):
+        build_adapter("twice")
+
+
+def test_a_package_claiming_a_shipped_name_is_refused(conflicting_distributions):
+    with pytest.raises(BenchmarkError, match=r"adapter name 'prior' is claimed by the shipped "
+                                             r"'baselines.prior:Prior' and by 'cb_team_a:build' of team-a 1.0"):
+        build_adapter("prior")
+    rows = {r["name"]: r for r in registry.describe_adapters(image_size=32)}
+    assert rows["prior"]["params"] is None and "claimed by" in rows["prior"]["error"]
+    assert rows["copilot_3d_st"]["params"] is not None      # one bad package hides no other adapter
+
+
+def test_an_entry_point_or_target_naming_no_factory_is_refused(conflicting_distributions):
+    with pytest.raises(BenchmarkError, match=r"adapter 'not_callable': entry point 'cb_team_a:CONST' names a value "
+                                             r"of type int, not a class or factory"):
+        build_adapter("not_callable")
+    with pytest.raises(BenchmarkError, match=r"_target_ 'cb_team_a.CONST' names a value of type int, not a class"):
+        build_from_config({"_target_": "cb_team_a.CONST"}, image_size=8)
+
+
+def test_the_source_hash_covers_every_file_of_the_package(tmp_path, monkeypatch):
+    """A base class or helper in another file of the adapter's package changes the model as much as the
+    adapter's own file: all of them are hashed."""
+    package = tmp_path / "cb_hashed"
+    (package / "layers").mkdir(parents=True)
+    (package / "__init__.py").write_text("from cb_hashed.layers.scale import scale\n")
+    (package / "layers" / "__init__.py").write_text("")
+    helper = package / "layers" / "scale.py"
+    helper.write_text("def scale(x):\n    return x\n")
+    (tmp_path / "cb_lone.py").write_text("X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        first = registry.source_sha256("cb_hashed.layers.scale")
+        assert first == registry.source_sha256("cb_hashed") and len(first) == 64
+        helper.write_text("def scale(x):\n    return 1 - x\n")
+        edited = registry.source_sha256("cb_hashed")
+        (package / "extra.py").write_text("")
+        assert len({first, edited, registry.source_sha256("cb_hashed")}) == 3
+        lone = registry.source_sha256("cb_lone")
+        (tmp_path / "cb_lone.py").write_text("X = 2\n")
+        assert lone is not None and registry.source_sha256("cb_lone") != lone
+        assert registry.source_sha256("cb_not_installed_anywhere") is None
+    finally:
+        for name in [m for m in sys.modules if m.split(".")[0] in ("cb_hashed", "cb_lone")]:
+            sys.modules.pop(name)

@@ -121,10 +121,11 @@ def evaluation_dir(spec: EvaluationSpec, model: dict[str, Any], checkpoint_sha: 
 
 
 def _inputs(record: dict[str, Any]) -> dict[str, Any]:
-    """What an evaluation's numbers depend on (the checkpoint by its bytes, not the path it was given as)."""
+    """What an evaluation's numbers depend on: the checkpoint by its bytes (not the path it was given as)
+    and the code that rebuilds the model from it."""
     return {"checkpoint": record["checkpoint"]["sha256"], "data": record["data"], "subset": record["subset"],
             "heatmap_sigma": record["heatmap_sigma"], "bootstrap": record["bootstrap"],
-            "decision": record.get("decision") or {}}
+            "decision": record.get("decision") or {}, "adapter_code": record.get("adapter_code") or {}}
 
 
 def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, bool]:
@@ -136,6 +137,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
     from benchmark.data.loader import WindowDataset
     from benchmark.eval.checkpoint import load_model, resolve_checkpoint
     from benchmark.eval.evaluate import data_provenance, model_provenance, predict, resolve_unit
+    from benchmark.registry import adapter_code
     from benchmark.results.evaluation import load_evaluation, validate_evaluation, write_evaluation
     from benchmark.results.provenance import provenance
     from benchmark.results.scoring import (
@@ -178,6 +180,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         "heatmap_sigma": spec.heatmap_sigma,
         "bootstrap": {"replicates": spec.replicates, "seed": spec.bootstrap_seed, "unit": unit},
         "decision": decision.to_dict(),
+        "adapter_code": adapter_code(model),
     }
     record_path = out / EVALUATION_FILE
     if record_path.exists():

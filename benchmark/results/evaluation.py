@@ -71,6 +71,8 @@ class EvaluationRecord:
     artifacts: dict[str, Any] = field(default_factory=dict)
     #: The joint decision applied (benchmark.eval.decision); empty in older records (0.5).
     decision: dict[str, Any] = field(default_factory=dict)
+    #: The code that rebuilt the model from its checkpoint (``registry.adapter_code``); empty in older records.
+    adapter_code: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

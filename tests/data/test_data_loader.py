@@ -77,7 +77,7 @@ def test_collate(fake_dataset: Dataset, fake_split: Split) -> None:
 
 
 @pytest.mark.parametrize("kw, msg", [
-    ({"views": ["pelvis", "nose"]}, "unknown view 'nose'.*Valid: all, head"),
+    ({"views": ["pelvis", "nose"]}, "unknown view 'nose'.*Valid: head, left_knee"),
     ({"views": []}, r"views \[\] must be a non-empty list without repeats of pelvis"),
     ({"modality": "flow"}, "unknown modality 'flow'.*Valid: depth, rgb"),
     ({"heatmap_sigma": -1.0}, "heatmap_sigma must be >= 0, got -1.0"),
