@@ -115,12 +115,12 @@ def time_train(
     optim = torch.optim.SGD(params, lr=1e-4)
     model.train()
 
-    def step() -> None:
+    def step(*, check: bool = False) -> None:
         optim.zero_grad(set_to_none=True)
-        surrogate_loss(model(frames)).backward()
+        surrogate_loss(call_adapter(model, frames) if check else model(frames)).backward()
         optim.step()
 
-    step()
+    step(check=True)      # the warm-up checks the training batch's output, as forward_flops checks batch 1
     sync(frames.device)
     start = clock()
     for _ in tqdm(range(steps), desc="train steps", disable=not progress, leave=False):

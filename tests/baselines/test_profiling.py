@@ -67,3 +67,27 @@ def test_profile_checks_the_output_before_timing():
 
     with pytest.raises(BenchmarkError, match=r"^adapter 'wrong_shape': col_logit has shape \[1, 2\], expected \[1\]$"):
         forward_flops(_WrongShape(), torch.zeros(1, 2, 5, 3, 8, 8))
+
+
+class _BatchOne(torch.nn.Module):
+    """Right for a batch of one only: always ``[1]``-shaped logits."""
+
+    NAME = "batch_one"
+    views, modality, predicts_map = ("pelvis",), "rgb", False
+
+    def __init__(self):
+        super().__init__()
+        self.weight = torch.nn.Parameter(torch.zeros(1))
+
+    def forward(self, frames):
+        from benchmark.contract import AdapterOutput
+
+        return AdapterOutput(col_logit=self.weight.expand(1), joint_logits=self.weight.expand(1, 10))
+
+
+def test_the_training_timing_checks_its_batch_too():
+    from benchmark.profiling import time_train
+
+    frames = torch.zeros(8, 1, 5, 3, 8, 8)
+    with pytest.raises(BenchmarkError, match=r"^adapter 'batch_one': col_logit has shape \[1\], expected \[8\]$"):
+        time_train(_BatchOne(), frames, steps=1)
