@@ -123,6 +123,10 @@ def read_split(path: Path) -> Split:
     return split
 
 
+def _is_shipped(path: Path) -> bool:
+    return path.resolve().parent == _splits_dir().resolve()
+
+
 def _shipped(tier: str) -> Path | None:
     """The shipped split file of ``tier``: the newest version by its current name, else by its name
     before it carried the simulator version; None when there is none."""
@@ -193,8 +197,10 @@ def check_split_matches(split: Split, dataset: Dataset) -> None:
         raise BenchmarkError(
             f"split {split.path.name} (made for dataset {split.dataset_name!r}, labels sha256 "
             f"{split.labels_sha256[:12]}) does not match dataset {dataset.name!r} at {dataset.path} "
-            f"(labels sha256 {dataset.labels_sha256[:12]}); regenerate the split with "
-            f"`copilot-bench make-split data={dataset.name}`")
+            f"(labels sha256 {dataset.labels_sha256[:12]}); "
+            + (f"regenerate the dataset with `copilot-bench generate data={dataset.name}` (a shipped split is fixed)"
+               if _is_shipped(split.path) else
+               f"delete {split.path} and remake it with `copilot-bench make-split data={dataset.name}`"))
     check_partition(split, dataset)
 
 
@@ -300,9 +306,22 @@ def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | No
     tier = dataset.name in tier_names()
     if tier:
         check_not_corpus(load_tier_config(dataset.name))
-    version = tier_split_version(dataset.name) if version is None else _check_version(version)
+    own_version = tier_split_version(dataset.name)
+    version = own_version if version is None else _check_version(version)
     if folder is None:
         folder = _splits_dir() if tier else Path(dataset.path)
+    if tier and version != own_version and folder.resolve() == _splits_dir().resolve():
+        raise BenchmarkError(f"tier {dataset.name!r} uses split version {own_version} (split_version in "
+                             f"benchmark/conf/data/{dataset.name}.yaml); a v{version} file among the shipped splits "
+                             "would replace it for every command: change that YAML first")
     path = folder / (tier_split_file_name if tier else split_file_name)(dataset.name, version)
-    atomic_write_bytes(path, (json.dumps(make_split(dataset, seed, version), indent=1) + "\n").encode())
+    body = (json.dumps(make_split(dataset, seed, version), indent=1) + "\n").encode()
+    if path.is_file() and path.read_bytes() != body:
+        raise BenchmarkError(f"{path} already holds another split of {dataset.name!r} (sha256 "
+                             f"{hashlib.sha256(path.read_bytes()).hexdigest()[:12]}, not the "
+                             f"{hashlib.sha256(body).hexdigest()[:12]} this dataset makes); a split file is never "
+                             "replaced, so no test subset moves under finished results: "
+                             + (f"regenerate the dataset with `copilot-bench generate data={dataset.name}` to match "
+                                "the shipped split" if tier else "delete that file first to make a new one"))
+    atomic_write_bytes(path, body)
     return path

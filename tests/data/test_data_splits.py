@@ -234,3 +234,36 @@ def test_make_split_is_a_command(capsys, tiny_data_root: Path, tmp_path: Path) -
     assert read_split(data / "imported" / "imported.v2.json").version == 2
     cli_fails(capsys, ["make-split", "data=imported", f"paths.data={data}", "split_version=3"],
               "split_version=3", "1, 2")
+
+
+def test_a_split_file_is_never_replaced_by_another(fake_dataset: Dataset, tmp_path: Path) -> None:
+    """make-split of an edited dataset must not move a test subset under finished results: the same split
+    again is a no-op, another one is refused naming both hashes."""
+    path = write_split(fake_dataset, folder=tmp_path)
+    before = path.read_bytes()
+    assert write_split(fake_dataset, folder=tmp_path) == path and path.read_bytes() == before
+    with pytest.raises(BenchmarkError, match=r"fake_tiny.v1.json already holds another split of 'fake_tiny' "
+                                             r"\(sha256 [0-9a-f]{12}, not the [0-9a-f]{12} this dataset makes\).*"
+                                             r"delete that file first"):
+        write_split(fake_dataset, folder=tmp_path, seed=1)
+    assert path.read_bytes() == before
+
+
+def test_a_shipped_tier_split_is_neither_replaced_nor_superseded(fake_dataset: Dataset, tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """In the shipped folder a tier gets only its own version (its YAML's split_version), and a dataset
+    that makes another split is told to regenerate itself, not the shipped split."""
+    monkeypatch.setattr(splits, "_splits_dir", lambda: tmp_path)
+    tier = dataclasses.replace(fake_dataset, meta={**fake_dataset.meta, "name": "synth_tiny"})
+    path = write_split(tier)
+    with pytest.raises(BenchmarkError, match=r"tier 'synth_tiny' uses split version 1 .*a v2 file among the shipped "
+                                             r"splits would replace it"):
+        write_split(tier, version=2)
+    with pytest.raises(BenchmarkError, match=r"regenerate the dataset with `copilot-bench generate data=synth_tiny` "
+                                             r"to match the shipped split"):
+        write_split(tier, seed=1)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
+    stale = dataclasses.replace(read_split(path), labels_sha256="0" * 64)
+    with pytest.raises(BenchmarkError, match=r"regenerate the dataset with `copilot-bench generate data=synth_tiny` "
+                                             r"\(a shipped split is fixed\)"):
+        check_split_matches(stale, tier)
