@@ -191,11 +191,17 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
             raise BenchmarkError(f"{out} holds another evaluation (it differs in {', '.join(differ)}); pass out=DIR "
                                  "or delete that folder")
         return out, done, True
-    from benchmark.locking import folder_lock
+    from benchmark.locking import LOCK_FILE, folder_lock
 
+    tmp_maps = out / f".{MAPS_FILE}.tmp"
+    ours = {PREDICTIONS_FILE, MAPS_FILE, KL_TERMS_FILE, tmp_maps.name, LOCK_FILE}   # an interrupted try's own files
+    foreign = sorted(p.name for p in out.iterdir() if p.name not in ours) if out.is_dir() else []
+    if foreign:
+        raise BenchmarkError(f"{out} holds files no evaluation writes ({', '.join(foreign[:3])}"
+                             f"{', ...' if len(foreign) > 3 else ''}): another run's folder, never overwritten; "
+                             "pass an empty or new out=DIR")
     with folder_lock(out, what="evaluation folder"):
         loader = torch.utils.data.DataLoader(data, batch_size=spec.eval_batch_size, shuffle=False)
-        tmp_maps = out / f".{MAPS_FILE}.tmp"
         predictions, kl = predict(adapter, loader, maps_path=tmp_maps if adapter.predicts_map else None,
                                   desc=f"evaluate {dataset.name}/{subset}")
         predictions = decision.apply(predictions)

@@ -63,6 +63,11 @@ def test_a_split_subset_and_a_run_folder(capsys, tiny_data_root: Path, tmp_path:
     default = _evaluate(capsys, str(run_folder.parent), "data=synth_tiny", f"paths.data={tiny_data_root}",
                         f"paths.runs={runs}")                       # the split group's test subset: unseen scenes
     assert Path(default[-1]).name == "test_unseen_scenes"
+    before = {p.name: p.read_bytes() for p in run_folder.iterdir() if p.is_file()}
+    cli_fails(capsys, ["evaluate", str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                       f"out={run_folder}"],
+              f"{run_folder} holds files no evaluation writes (config.yaml, result.json)", "never overwritten")
+    assert {p.name: p.read_bytes() for p in run_folder.iterdir() if p.is_file()} == before   # the run's files kept
 
 
 def test_an_imported_official_export(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
