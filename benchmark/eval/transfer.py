@@ -89,11 +89,19 @@ def subset_split(dataset: Any, subset: str | None, default_split: str) -> tuple[
     try:
         split = split_for_dataset(dataset)
     except BenchmarkError as exc:
-        if subset is None:       # a dataset without a split (the probe tier) is read whole
+        if subset is None and _splitless_tier(dataset.name):    # the probe tier, a corpus: read whole
             return CORPUS_SUBSET, whole_dataset_split(dataset)
-        raise BenchmarkError(f"{exc}; or evaluate on every window with subset={CORPUS_SUBSET}") from None
+        # a missing or broken split file of any other dataset never turns into its every window
+        raise BenchmarkError(f"{exc}; or score every window with subset={CORPUS_SUBSET}") from None
     check_split_matches(split, dataset)
     return subset or SPLIT_TEST_SUBSET[default_split], split
+
+
+def _splitless_tier(name: str) -> bool:
+    """A shipped tier made without a split (``corpus: true``)."""
+    from benchmark.data.paths import benchmark_tiers, tier_names
+
+    return name in tier_names() and name not in benchmark_tiers()
 
 
 def check_fits(model: dict[str, Any], image_size: int, adapter: torch.nn.Module, dataset: Any, file: Path) -> None:

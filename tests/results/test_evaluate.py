@@ -82,6 +82,12 @@ def test_an_imported_official_export(capsys, tiny_data_root: Path, tmp_path: Pat
     record = load_evaluation(Path(out[-1]) / "evaluation.json")
     assert record.data.name == "imported" and record.trained_on.dataset == "synth_small"
     assert record.counts["windows"] == len(open_dataset(data / "imported").windows)
+    for split_file in (data / "imported").glob("imported.v*.json"):   # its split file lost: no split's scores
+        split_file.unlink()
+    commands = (["score", out[-1]], ["compare", out[-1], f"other={out[-1]}"], ["validate", f"predictions={out[-1]}"])
+    for command in commands:
+        cli_fails(capsys, [*command, "split=unseen_scenes", f"paths.data={data}", "bootstrap.replicates=20"],
+                  "dataset 'imported' has no split", "or score every window with subset=all")
 
 
 def test_refusals_name_the_bad_value(capsys, tiny_data_root: Path, tmp_path: Path) -> None:
