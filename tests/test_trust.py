@@ -1,6 +1,7 @@
 """Issue 26, as the attacker typed it: no file runs code, no name leaves its folder, no change goes unnoticed."""
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -70,6 +71,10 @@ def test_a_plain_run_never_unpickles_a_planted_checkpoint(capsys, tmp_path, tiny
     marker = tmp_path / "pwned"
     shutil.rmtree(eval_dir)                                   # the next run re-evaluates the reused training
     _poisoned_copy(train_dir / "model.pt", train_dir / "model.pt", marker)
+    cli_fails(capsys, base, f"{train_dir / 'model.pt'} is not the file its training wrote")   # its hash, first
+    record = json.loads((train_dir / "train.json").read_text())
+    del record["checkpoint_sha256"]                           # a record from before the weights were hashed
+    (train_dir / "train.json").write_text(json.dumps(record))
     cli_fails(capsys, base, f"refusing to load checkpoint {train_dir / 'model.pt'}")
     assert not marker.exists()
     (train_dir / "train.json").unlink()                       # now an interrupted training

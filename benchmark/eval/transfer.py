@@ -148,6 +148,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
     from benchmark.registry import adapter_code
     from benchmark.results.evaluation import load_evaluation, validate_evaluation, write_evaluation
     from benchmark.results.provenance import provenance
+    from benchmark.results.schema import verify_artifacts
     from benchmark.results.scoring import (
         KL_TERMS_FILE,
         MAPS_FILE,
@@ -198,6 +199,7 @@ def evaluate_checkpoint(spec: EvaluationSpec) -> tuple[Path, EvaluationRecord, b
         if differ:
             raise BenchmarkError(f"{out} holds another evaluation (it differs in {', '.join(differ)}); pass out=DIR "
                                  "or delete that folder")
+        verify_artifacts(out, done.artifacts, source=str(record_path))
         return out, done, True
     from benchmark.locking import LOCK_FILE, folder_lock
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from benchmark.atomic import atomic_write_bytes
 from benchmark.errors import BenchmarkError
 from benchmark.results.runs import ARTIFACT_NAMES
-from benchmark.results.schema import RESULT_FILE, ResultRecord, load_result
+from benchmark.results.schema import RESULT_FILE, ResultRecord, artifact_changed, load_result
 from benchmark.results.table_specs import RowKey
 
 #: A board folder's published closed-loop results (``<data>/<protocol>/avoidance/*.json``) and the table
@@ -81,8 +81,7 @@ def _publish_artifact(file: Path, target: Path, sha256: str, record: ResultRecor
     data = file.read_bytes()  # read once: the bytes hashed are the bytes published
     actual = hashlib.sha256(data).hexdigest()
     if actual != sha256:
-        raise BenchmarkError(f"{file} has sha256 {actual[:12]}…, but {record.source} recorded {sha256[:12]}…; "
-                             "it was changed after evaluation")
+        raise artifact_changed(file, actual, sha256, record.source)
     atomic_write_bytes(target, data)
 
 

@@ -94,6 +94,9 @@ def check_result_reusable(settings: Mapping[str, Any], data: DataSpec, eval_dir:
         diffs += differences({"frames_sha256": record.data.frames_hash}, {"frames_sha256": frames})
     if diffs:
         raise _refuse("finished run", eval_dir, diffs)
+    from benchmark.results.schema import RESULT_FILE, verify_artifacts
+
+    verify_artifacts(eval_dir, record.artifacts, source=str(eval_dir / RESULT_FILE))
 
 
 def _frames_sha256(folder: Path) -> str | None:

@@ -15,7 +15,7 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json
+from benchmark.atomic import atomic_write_bytes, atomic_write_json, read_json, sha256_file
 from benchmark.errors import BenchmarkError
 from benchmark.eval.context import (
     DataContext,
@@ -145,6 +145,7 @@ def train_or_reuse(spec: RunSpec, context: DataContext) -> tuple[torch.nn.Module
     if record_path.exists():
         record = read_json(record_path, what="training record")
         check_training_reusable(paths.train_dir, record.get("identity", {}), identity, what="training in")
+        _check_weights(paths, record)
         print(f"finished training found, reusing it: {paths.train_dir}")
         adapter, _ = load_model(paths.checkpoint, trusted_target=spec.trusted_target)
         return adapter, record
@@ -161,6 +162,19 @@ def train_or_reuse(spec: RunSpec, context: DataContext) -> tuple[torch.nn.Module
     if spec.resume:
         print(f"nothing to resume in {paths.train_dir} (no checkpoint): starting the training")
     return _train(spec, context, identity, resume_from=None)
+
+
+def _check_weights(paths: RunPaths, record: Mapping[str, Any]) -> None:
+    """A finished training is reused only with the weights it wrote (a record made before it hashed
+    them is taken as it is)."""
+    recorded = record.get("checkpoint_sha256")
+    if recorded is None or not paths.checkpoint.is_file():    # a missing file: load_model names it
+        return
+    actual = sha256_file(paths.checkpoint)
+    if actual != recorded:
+        raise BenchmarkError(f"{paths.checkpoint} is not the file its training wrote (sha256 {actual[:12]}, "
+                             f"{paths.train_record.name} recorded {recorded[:12]}): it was changed after training; "
+                             f"restore it or delete {paths.train_dir} to train again")
 
 
 #: What a training attempt that ended before its first checkpoint may leave, besides config.yaml (rewritten).
@@ -272,6 +286,7 @@ def _train(spec: RunSpec, context: DataContext, identity: Mapping[str, Any], *,
     record["num_parameters"] = sum(p.numel() for p in adapter.parameters())
     save_model(paths.checkpoint, adapter=adapter, model_cfg=model,
                image_size=int(proto.image_size), meta={"identity": dict(identity), "seed": spec.seed})
+    record["checkpoint_sha256"] = sha256_file(paths.checkpoint)   # a reuse takes only these weights
     atomic_write_json(paths.train_record, record)  # last: marks the training finished
     adapter.eval()
     return adapter, record

@@ -43,6 +43,12 @@ def test_a_shipped_model_on_another_dataset(capsys, tiny_data_root: Path, tmp_pa
     again = _evaluate(capsys, str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
                       f"paths.runs={tmp_path}")
     assert again[0].startswith("finished evaluation found, reusing it") and again[-1] == str(folder)
+    original = (folder / "predictions.parquet").read_bytes()
+    predictions.assign(col_prob=1 - predictions["col_prob"]).to_parquet(folder / "predictions.parquet")
+    cli_fails(capsys, ["evaluate", str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
+                       f"paths.runs={tmp_path}", "bootstrap.replicates=20"],
+              f"{folder / 'predictions.parquet'} has sha256", "it was changed after evaluation")
+    (folder / "predictions.parquet").write_bytes(original)
     cli_fails(capsys, ["evaluate", str(ROOT_3D_ST), "data=synth_tiny", "subset=all", f"paths.data={tiny_data_root}",
                        f"paths.runs={tmp_path}", "bootstrap.replicates=7"],
               "holds another evaluation (it differs in bootstrap); pass out=DIR")

@@ -231,3 +231,30 @@ def test_score_reads_the_views_of_maps_from_the_run_config(finished, capsys, tmp
     with pytest.raises(SystemExit):
         main(args)
     assert "maps.npy has 2 views but" in capsys.readouterr().err
+
+
+def test_edited_weights_or_predictions_are_never_reused(capsys, tiny_data_root, tmp_path):
+    """A finished training is reused only with the model.pt it wrote, a finished result only with the
+    files it hashed (before, the edited weights were evaluated and the edited predictions shown)."""
+    from tests.cli_helpers import cli_fails
+
+    runs = tmp_path / "runs"
+    args = ["model=copilot_3d_st", "model.views=root"]
+    _run(capsys, tiny_data_root, runs, *args, "split=unseen_scenes")
+    (folder,) = [p.parent for p in runs.rglob("result.json")]
+    train = json.loads((folder.parent / "train.json").read_text())
+    assert len(train["checkpoint_sha256"]) == 64
+    predictions = folder / "predictions.parquet"
+    original = predictions.read_bytes()
+    frame = pd.read_parquet(predictions)
+    frame["col_prob"] = 1 - frame["col_prob"]
+    frame.to_parquet(predictions)
+    base = ["run", "data=synth_tiny", "protocol=smoke", f"paths.data={tiny_data_root}", f"paths.runs={runs}",
+            "bootstrap.replicates=50", *args]
+    cli_fails(capsys, [*base, "split=unseen_scenes"], f"{predictions} has sha256", "it was changed after evaluation")
+    predictions.write_bytes(original)
+    model = folder.parent / "model.pt"
+    model.write_bytes(model.read_bytes() + b"\0")
+    cli_fails(capsys, [*base, "split=unseen_motions"], f"{model} is not the file its training wrote",
+              "restore it or delete")
+    assert not (folder.parent / "unseen_motions").exists()
