@@ -85,7 +85,29 @@ def resolve_size(presets: dict[str, Size], size: str, options: dict[str, Any], *
         raise BenchmarkError(
             f"adapter {adapter!r}: unknown size option(s) {', '.join(bad)}. Valid: {', '.join(valid)}"
         )
+    for name, value in options.items():
+        _check_option(adapter, name, value, getattr(preset, name))
     return replace(preset, **options)  # type: ignore[type-var]
+
+
+#: Numeric size options that may be 0 (every other one must be positive): 0 keeps PyTorch's initialisation.
+ZERO_ALLOWED: frozenset[str] = frozenset({"init_std"})
+
+
+def _check_option(adapter: str, name: str, value: Any, preset: Any) -> None:
+    """An override has its preset's type (an int is a float, a bool is neither) and a numeric one is
+    finite and positive, so ``heads=-2`` or ``input_norm=foo`` fail in one line at the build, not as a
+    shape error inside a forward pass or a setting read as true."""
+    kind = type(preset)
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    fits = {bool: isinstance(value, bool), int: number and isinstance(value, int),
+            float: number}.get(kind, isinstance(value, kind))
+    if not fits:
+        raise BenchmarkError(f"adapter {adapter!r}: size option {name}={value!r} must be of type {kind.__name__} "
+                             f"(the preset's is {preset!r})")
+    if kind in (int, float) and not (math.isfinite(value) and (value >= 0 if name in ZERO_ALLOWED else value > 0)):
+        raise BenchmarkError(f"adapter {adapter!r}: size option {name}={value!r} must be "
+                             f"{'finite and 0 or more' if name in ZERO_ALLOWED else 'finite and positive'}")
 
 
 def is_power_of_two(value: int) -> bool:

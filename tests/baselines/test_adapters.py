@@ -66,6 +66,14 @@ def test_time2col_channels_last_matches_default():
         ("copilot_3d_st", {"pos_init": "sincos", "dim": 18}, "pos_init 'sincos' needs dim divisible by 4, got 18"),
         ("time2col", {"map_stride": 3}, "map_stride 3 must be a power of two between 1 and 4"),
         ("prior", {"dim": 4}, "'prior' takes no size options, got dim"),
+        ("copilot_3d_st", {"heads": -2}, r"size option heads=-2 must be finite and positive"),
+        ("copilot_4d_stv_full", {"depth": 0}, r"size option depth=0 must be finite and positive"),
+        ("copilot_4d_stv_full", {"mlp_ratio": 0.0}, r"size option mlp_ratio=0.0 must be finite and positive"),
+        ("copilot_3d_st", {"init_std": -1.0}, r"size option init_std=-1.0 must be finite and 0 or more"),
+        ("copilot_3d_st", {"mlp_ratio": float("nan")}, r"size option mlp_ratio=nan must be finite and positive"),
+        ("copilot_3d_st", {"input_norm": "foo"}, r"input_norm='foo' must be of type bool \(the preset's is True\)"),
+        ("copilot_3d_st", {"dim": 16.5}, r"size option dim=16.5 must be of type int"),
+        ("time2col", {"channels_last": 1}, r"size option channels_last=1 must be of type bool"),
     ],
 )
 def test_build_errors(name, options, message):
