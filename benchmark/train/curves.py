@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from benchmark.errors import BenchmarkError
 from benchmark.results.runs import TRAIN_RECORD
 
 #: Columns drawn, one panel each: (title, [(column, legend)]).
@@ -66,17 +67,37 @@ def make_logger(name: str, train_dir: Path) -> Any:
 def read_epochs(log_root: Path) -> pd.DataFrame:
     """One row per epoch (index = epoch) of every ``metrics.csv`` under ``log_root``; rows of a
     resumed training's later log versions replace the earlier ones."""
-    frames = [pd.read_csv(f) for f in sorted(log_root.glob("version_*/metrics.csv"), key=_version)]
+    frames = [_read_log(f) for f in sorted(log_root.glob("version_*/metrics.csv"), key=_version)]
     if not frames:
         return pd.DataFrame()
     log = pd.concat(frames, ignore_index=True)
-    if "epoch" not in log:
-        return pd.DataFrame()
     log = log.dropna(subset=["epoch"])
     log["epoch"] = log["epoch"].astype(int)
     # Lightning writes the step rows and the epoch-end rows separately; the last non-NaN of each
     # column per epoch is that epoch's value.
     return log.groupby("epoch").last().sort_index()
+
+
+def _read_log(file: Path) -> pd.DataFrame:
+    """One ``metrics.csv`` as Lightning's CSV logger writes it: numbers only, with an ``epoch`` column;
+    a damaged one is refused naming the file, not read as missing or as a pandas traceback."""
+    def damaged(reason: str) -> BenchmarkError:
+        return BenchmarkError(f"{file} is not a training log the CSV logger wrote ({reason}); restore it or "
+                              "delete it (the curves then show the epochs the other logs hold)")
+
+    try:
+        frame = pd.read_csv(file)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise damaged(f"{type(exc).__name__}: {(str(exc).strip().splitlines() or [''])[0]}") from None
+    if "epoch" not in frame:
+        raise damaged(f"no epoch column; columns: {', '.join(map(str, frame.columns[:5])) or 'none'}")
+    for column in frame:
+        try:
+            frame[column] = pd.to_numeric(frame[column])
+        except (ValueError, TypeError):
+            bad = frame[column][pd.to_numeric(frame[column], errors="coerce").isna() & frame[column].notna()]
+            raise damaged(f"column {column!r} holds {bad.iloc[0]!r}, not a number") from None
+    return frame
 
 
 def _version(path: Path) -> int:

@@ -145,6 +145,19 @@ def test_read_epochs_merges_step_and_epoch_rows_and_later_versions(tmp_path):
     assert read_epochs(tmp_path / "missing").empty
 
 
+@pytest.mark.parametrize(("text", "reason"), [
+    ("", r"EmptyDataError: No columns to parse from file"),
+    ("epoch,step,val/loss\n0,9,nan621861338615417x\n", r"column 'val/loss' holds 'nan621861338615417x', not a number"),
+    ("garbage\n", r"no epoch column; columns: garbage"),
+])
+def test_a_damaged_log_is_named(tmp_path, text, reason):
+    folder = tmp_path / "logs" / "version_0"
+    folder.mkdir(parents=True)
+    (folder / "metrics.csv").write_text(text)
+    with pytest.raises(BenchmarkError, match=rf"metrics.csv is not a training log the CSV logger wrote \({reason}\)"):
+        read_epochs(tmp_path / "logs")
+
+
 def test_convergence_says_whether_the_monitor_still_improved():
     epochs = pd.DataFrame({"val/col": [0.6, 0.5, 0.45, 0.44], "val/col_auroc": [0.6, 0.7, 0.8, 0.82]})
     summary = convergence(epochs, monitor="val/col", mode="min")
