@@ -16,7 +16,7 @@ from typing import Any
 from benchmark.atomic import write_once_bytes
 from benchmark.errors import BenchmarkError
 from benchmark.metrics import MetricValue
-from benchmark.results.schema import DataInfo, ModelInfo, Provenance, build_record, check_metrics
+from benchmark.results.schema import DataInfo, ModelInfo, Provenance, build_record, check_counts, check_metrics
 
 EVALUATION_SCHEMA_VERSION = 1
 #: An evaluation folder's record (``<evaluations>/<data>/<row>-ckpt<sha8>/<subset>/evaluation.json``).
@@ -89,6 +89,7 @@ def validate_evaluation(d: Any, *, source: str) -> EvaluationRecord:
                              f"this copilot-bench reads version {EVALUATION_SCHEMA_VERSION}")
     record = build_record(EvaluationRecord, d, "", source)
     check_metrics(record.metrics, source)
+    check_counts(record.counts, source)
     return record
 
 

@@ -226,6 +226,16 @@ def check_metrics(metrics: dict[str, MetricValue | None], source: str) -> None:
                 raise BenchmarkError(
                     f"{source}: field 'metrics.{name}.{part}' is {number}; must lie in [0, {upper}]"
                 )
+        if metric.ci_low is not None and metric.ci_high is not None and metric.ci_low > metric.ci_high:
+            raise BenchmarkError(f"{source}: field 'metrics.{name}' has ci_low {metric.ci_low} above ci_high "
+                                 f"{metric.ci_high}; an interval's low end is never above its high end")
+
+
+def check_counts(counts: dict[str, int], source: str) -> None:
+    """Counts of windows, sequences and scenes are never negative."""
+    for name, count in counts.items():
+        if count < 0:
+            raise BenchmarkError(f"{source}: field 'counts.{name}' is {count}; a count is 0 or more")
 
 
 def _check_choice(source: str, where: str, value: str, choices: tuple[str, ...]) -> None:
@@ -250,6 +260,7 @@ def _check_semantics(record: ResultRecord, source: str) -> None:
     except ValueError:
         raise BenchmarkError(f"{source}: field 'created' is {record.created!r}, not an ISO 8601 time") from None
     check_metrics(record.metrics, source)
+    check_counts(record.counts, source)
 
 
 def validate_result(d: dict[str, Any], *, source: str = "<dict>") -> ResultRecord:

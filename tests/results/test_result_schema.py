@@ -75,6 +75,9 @@ def _broken(path: str, value: object = None, *, delete: bool = False) -> dict:
          "field 'model.views' must be a string or a list \\(a string each\\), got \\[1\\]"),
         (_broken("model.views", []), "lists unknown view\\(s\\) \\(empty\\)"),
         (_broken("created", "yesterday"), "field 'created' is 'yesterday', not an ISO 8601 time"),
+        (_broken("metrics.col_acc", {"value": 0.3, "ci_low": 0.5, "ci_high": 0.25}),
+         "field 'metrics.col_acc' has ci_low 0.5 above ci_high 0.25"),
+        (_broken("counts.windows", -5), "field 'counts.windows' is -5; a count is 0 or more"),
     ],
 )
 def test_field_errors(d: dict, pattern: str) -> None:
