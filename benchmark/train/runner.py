@@ -144,6 +144,7 @@ def train_or_reuse(spec: RunSpec, context: DataContext) -> tuple[torch.nn.Module
         return _train(spec, context, identity, resume_from=last if (spec.resume and last.exists()) else None)
     if record_path.exists():
         record = read_json(record_path, what="training record")
+        _check_record(record, record_path)
         check_training_reusable(paths.train_dir, record.get("identity", {}), identity, what="training in")
         _check_weights(paths, record)
         print(f"finished training found, reusing it: {paths.train_dir}")
@@ -162,6 +163,24 @@ def train_or_reuse(spec: RunSpec, context: DataContext) -> tuple[torch.nn.Module
     if spec.resume:
         print(f"nothing to resume in {paths.train_dir} (no checkpoint): starting the training")
     return _train(spec, context, identity, resume_from=None)
+
+
+#: ``train.json`` fields a result copies: a whole number of at least 0, or None where none applies.
+COUNTED = ("best_epoch", "epochs", "train_samples", "val_samples", "num_parameters")
+
+
+def _check_record(record: Any, path: Path) -> None:
+    """The fields of a finished training's record that its results copy have their types, so an edited
+    record is refused rather than published (``epochs: "x"``)."""
+    if not isinstance(record, dict):
+        raise BenchmarkError(f"{path}: a training record is a JSON object, got {type(record).__name__}")
+    for key in COUNTED:
+        value = record.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 0):
+            raise BenchmarkError(f"{path}: field {key!r} is {value!r}; must be a whole number of at least 0 or null")
+    wall = record.get("train_wall_s")
+    if isinstance(wall, bool) or not isinstance(wall, (int, float)) or not 0 <= wall < float("inf"):
+        raise BenchmarkError(f"{path}: field 'train_wall_s' is {wall!r}; must be a finite number of seconds")
 
 
 def _check_weights(paths: RunPaths, record: Mapping[str, Any]) -> None:

@@ -258,3 +258,6 @@ def test_edited_weights_or_predictions_are_never_reused(capsys, tiny_data_root, 
     cli_fails(capsys, [*base, "split=unseen_motions"], f"{model} is not the file its training wrote",
               "restore it or delete")
     assert not (folder.parent / "unseen_motions").exists()
+    record = folder.parent / "train.json"
+    record.write_text(json.dumps({**train, "epochs": "x"}))
+    cli_fails(capsys, [*base, "split=unseen_motions"], f"{record}: field 'epochs' is 'x'; must be a whole number")
