@@ -122,6 +122,24 @@ def rewrite_overrides(args: Sequence[str]) -> list[str]:
 _COMMAND_ENV = "COPILOT_BENCH_COMMAND"
 
 
+def _check_arguments(command: str, args: list[str], positional: str | None) -> None:
+    """Every argument is one ``key=value`` setting (a Hydra flag aside), each key given once: Hydra
+    would keep the last of two silently, and a stray word fails there in several lines."""
+    seen: dict[str, str] = {}
+    for i, arg in enumerate(args):
+        if arg.startswith(("-", "~")) or (i and args[i - 1].startswith("-")):   # a flag and its value; a deletion
+            continue                                                             # (check_overrides refuses it)
+        key, equals, _ = arg.partition("=")
+        if not equals:
+            takes = f"one {positional.upper()} first, then " if positional else ""
+            raise BenchmarkError(f"{command}: unexpected argument {arg!r}; it takes {takes}settings as key=value "
+                                 f"(`copilot-bench {command} --help`)")
+        key = key.lstrip("+")
+        if key in seen:
+            raise BenchmarkError(f"{command}: {key} given twice ({seen[key]} and {arg}); give it once")
+        seen[key] = arg
+
+
 def _fail(message: str) -> None:
     print(f"copilot-bench: error: {message}", file=sys.stderr)
     raise SystemExit(2)
@@ -180,6 +198,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 raise BenchmarkError(f"{command} got {key} twice: {rest[0]} (the first argument) and {twice[0]}; "
                                      "give one")
             rest = [f"{key}={rest[0]}", *rest[1:]]
+        _check_arguments(command, rest, key)
         _check_experiment(rest)
         if getattr(module, "FOLLOWS_PREDICTIONS", False):
             from benchmark.eval.rescore import follow_predictions

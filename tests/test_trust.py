@@ -201,6 +201,11 @@ def test_changed_frames_do_not_reuse_a_training(capsys, tmp_path, tiny_data_root
      "score got predictions twice: a.parquet (the first argument) and predictions=b.parquet; give one"),
     (["run", "experiment=paper_table1", "model=time2col", "split=unseen_scenes"],
      "experiment=paper_table1 runs the models and splits it lists; drop model=time2col, split=unseen_scenes"),
+    (["validate", "model=copilot_3d_st", "data=synth_small", "data=synth_tiny"],
+     "validate: data given twice (data=synth_small and data=synth_tiny); give it once"),
+    (["tables", "foo"], "tables: unexpected argument 'foo'; it takes settings as key=value"),
+    (["score", "a.parquet", "b.parquet"],
+     "score: unexpected argument 'b.parquet'; it takes one PREDICTIONS first, then settings as key=value"),
     (["validate", "~protocol.loss_weights.col"],
      "'~protocol.loss_weights.col': a setting cannot be deleted (the code's default would run under the same "
      "name); set it instead"),
