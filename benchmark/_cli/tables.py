@@ -18,6 +18,11 @@ def main(cfg) -> None:
 
     runs = Path(cfg.paths.runs)
     board = Path(cfg.out) if cfg.out else Path(cfg.paths.leaderboards)
+    if runs.resolve() in (board.resolve(), *board.resolve().parents):      # the board inside paths.runs
+        from benchmark.errors import BenchmarkError
+
+        raise BenchmarkError(f"tables would write the board {board} where it collects runs from ({runs}), and later "
+                             "tables would collect the board's copies as runs; pass an out=DIR outside paths.runs")
     new = collect_results([runs]) if runs.exists() else []    # a fresh clone has no runs/
     with staged_folder(board, what="tables") as staging:       # a failure leaves the board as it was
         publish_results(new, staging)

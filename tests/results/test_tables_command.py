@@ -196,6 +196,11 @@ def test_tables_out_writes_elsewhere_and_a_failure_leaves_the_board_as_it_was(tm
     shutil.rmtree(runs / "synth-tiny" / "cpu" / "copilot_3d_st-root-rgb-map-tiny-seed0")
     main(["tables", f"paths.runs={runs}", f"out={mine}"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "runs"]
+    for inside in (runs, runs / "board"):          # later tables would collect the board's copies as runs
+        with pytest.raises(SystemExit):
+            main(["tables", f"paths.runs={runs}", f"out={inside}"])
+        assert f"tables would write the board {inside} where it collects runs from" in capsys.readouterr().err
+    assert not (runs / "board").exists()
 
 
 def test_a_plugin_row_gets_the_other_models_table_with_its_package_and_paired_difference(tmp_path, capsys):
