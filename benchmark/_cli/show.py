@@ -15,7 +15,7 @@ KEYS: tuple[str, ...] = ('data=<tier>', 'sample=<sample_id>', 'out=DIR', 'paths.
 def main(cfg) -> None:
     from benchmark.data.show import show_sample
 
-    if not cfg.sample:
+    if cfg.sample is None or str(cfg.sample) == "":
         raise BenchmarkError("show needs sample=<sample_id> (see windows.parquet of the dataset)")
     for path in show_sample(_open(cfg), str(cfg.sample), Path(cfg.out or "figures/show")):
         print(path)

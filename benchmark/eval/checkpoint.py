@@ -52,8 +52,15 @@ def read_checkpoint(file: Path) -> Any:
         raise BenchmarkError(f"refusing to load checkpoint {file}: it holds objects other than tensors and plain "
                              "types (a pickled object runs code when it is read)") from None
     except Exception as exc:  # a truncated or foreign file: say which one
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        raise BenchmarkError(f"cannot load checkpoint {file}: {type(exc).__name__}: {first}") from None
+        raise BenchmarkError(f"cannot load checkpoint {file}: it is truncated or not a torch checkpoint "
+                             f"({_one_line(exc)})") from None
+
+
+def _one_line(exc: Exception, limit: int = 400) -> str:
+    """An exception as one line: its type and its whole message with the line breaks folded (a state dict
+    mismatch names its keys on the lines after the first), cut at ``limit`` characters."""
+    text = " ".join(str(exc).split()) or "no message"
+    return f"{type(exc).__name__}: {text if len(text) <= limit else text[:limit - 3] + '...'}"
 
 
 def load_model(path: str | Path, *, trusted_target: str | None = None) -> tuple[nn.Module, dict[str, Any]]:
@@ -75,8 +82,7 @@ def load_model(path: str | Path, *, trusted_target: str | None = None) -> tuple[
         adapter.load_state_dict(ckpt["state_dict"])
     except BenchmarkError:
         raise
-    except Exception as exc:  # a truncated or foreign file: say which one
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        raise BenchmarkError(f"cannot load checkpoint {file}: {type(exc).__name__}: {first}") from None
+    except Exception as exc:  # a foreign or damaged file: say which one and what it lacks
+        raise BenchmarkError(f"cannot load checkpoint {file}: {_one_line(exc)}") from None
     adapter.eval()
     return adapter, ckpt

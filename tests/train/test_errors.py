@@ -82,8 +82,18 @@ def test_checkpoint_missing_and_corrupt(tmp_path):
                model_cfg={"name": "copilot_3d_st", "views": "root", "modality": "rgb", "map": True, "size": "tiny"})
     loaded, ckpt = load_model(tmp_path)
     assert ckpt["image_size"] == 32 and not loaded.training
-    (tmp_path / "model.pt").write_bytes((tmp_path / "model.pt").read_bytes()[:100])
-    with pytest.raises(BenchmarkError, match="cannot load checkpoint .*model.pt"):
+    good = (tmp_path / "model.pt").read_bytes()
+    for damaged in (good[:100], b"", b"just some text\n"):
+        (tmp_path / "model.pt").write_bytes(damaged)
+        with pytest.raises(BenchmarkError, match=r"cannot load checkpoint .*model.pt: it is truncated or not a torch "
+                                                 r"checkpoint \(\w+: .+\)$"):
+            load_model(tmp_path / "model.pt")
+    other = build_adapter("copilot_3d_st", views="root", size="tiny", image_size=32, depth=2)
+    save_model(tmp_path / "model.pt", adapter=other, image_size=32, meta={},
+               model_cfg={"name": "copilot_3d_st", "views": "root", "modality": "rgb", "map": True, "size": "tiny"})
+    with pytest.raises(BenchmarkError, match=r"cannot load checkpoint .*model.pt: RuntimeError: Error\(s\) in loading "
+                                             r"state_dict for Copilot3DSpaceTime: Unexpected key\(s\) in state_dict: "
+                                             r"\"blocks.1"):
         load_model(tmp_path / "model.pt")
 
 
@@ -114,3 +124,9 @@ def test_dataset_image_size_must_match_the_protocol(tmp_path, capsys, tiny_data_
     _fails(capsys, [*common, "data.generator.image_size=48"],
            "dataset 'synth_tiny' generates 48x48 px images; protocols at that size: none")
     assert not list(tmp_path.rglob("model.pt")) and not list(tmp_path.rglob("*.ckpt"))
+
+
+def test_a_numeric_sample_id_is_looked_up_not_taken_for_missing(capsys, tiny_data_root):
+    """``sample=0`` reached show as the integer 0 and read as no sample at all."""
+    _fails(capsys, ["show", "data=synth_tiny", "sample=0", f"paths.data={tiny_data_root}"],
+           "unknown synth_tiny sample '0'")
