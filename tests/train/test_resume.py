@@ -19,8 +19,14 @@ class Killed(Exception):
     """Stands in for SIGKILL at the start of an epoch (after the previous epoch's checkpoint)."""
 
 
+def _without_epochs(args: list[str]) -> list[str]:
+    return [a for a in args if not a.startswith("protocol.max_epochs=")]
+
+
 def _run(tiny_data_root: Path, runs: Path, *extra: str) -> Path:
-    main(["run", *COMMON, f"paths.data={tiny_data_root}", f"paths.runs={runs}", *extra])
+    """``run`` with ``COMMON``, whose max_epochs ``extra`` may replace (a key is given once)."""
+    common = _without_epochs(COMMON) if any(a.startswith("protocol.max_epochs=") for a in extra) else COMMON
+    main(["run", *common, f"paths.data={tiny_data_root}", f"paths.runs={runs}", *extra])
     (result,) = runs.rglob("result.json")
     return result.parent
 
@@ -75,7 +81,8 @@ def test_setup_crash_leaves_nothing_to_resume(tmp_path, tiny_data_root, monkeypa
     with monkeypatch.context() as m:
         m.setattr(lightning.Trainer, "fit", broken_fit)
         with pytest.raises((RuntimeError, SystemExit)):
-            main(["run", *COMMON, "protocol.max_epochs=1", f"paths.data={tiny_data_root}", f"paths.runs={runs}"])
+            main(["run", *_without_epochs(COMMON), "protocol.max_epochs=1", f"paths.data={tiny_data_root}",
+                  f"paths.runs={runs}"])
     (config,) = runs.rglob("config.yaml")
     (config.parent / "logs").mkdir(exist_ok=True)  # as a kill inside the first epoch leaves it
     capsys.readouterr()

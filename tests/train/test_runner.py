@@ -12,8 +12,10 @@ from benchmark.cli import main
 
 
 def _run(capsys, tiny_data_root, runs, *extra):
+    """``run`` on synth_tiny under smoke, with 50 replicates unless ``extra`` sets them (a key is given once)."""
+    replicates = [] if any(a.startswith("bootstrap.replicates=") for a in extra) else ["bootstrap.replicates=50"]
     main(["run", "data=synth_tiny", "protocol=smoke", f"paths.data={tiny_data_root}", f"paths.runs={runs}",
-          "bootstrap.replicates=50", *extra])
+          *replicates, *extra])
     out = capsys.readouterr().out.strip().splitlines()
     return out
 
