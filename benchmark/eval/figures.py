@@ -53,6 +53,10 @@ def _open_run(folder: Path) -> _Run:
     if missing:
         raise BenchmarkError(f"{folder} is not an evaluated run folder: missing {', '.join(missing)} "
                              "(give the <split>/ folder that `copilot-bench run` wrote)")
+    from benchmark.results.schema import RESULT_FILE, load_result, verify_artifacts
+
+    if (folder / RESULT_FILE).is_file():        # the drawn predictions and weights are the result's own
+        verify_artifacts(folder, load_result(folder / RESULT_FILE).artifacts, source=str(folder / RESULT_FILE))
     cfg = OmegaConf.load(folder / CONFIG)
     adapter, _ = load_model(folder)
     predictions, maps = read_predictions(folder, with_maps=adapter.predicts_map)
@@ -78,6 +82,9 @@ def _open_evaluation(folder: Path) -> _Run:
     if not checkpoint.is_file() or sha256_file(checkpoint) != record.checkpoint.sha256:
         raise BenchmarkError(f"{folder / EVALUATION_FILE} was made with checkpoint {checkpoint} (sha256 "
                              f"{record.checkpoint.sha256[:12]}), which is missing or changed since")
+    from benchmark.results.schema import verify_artifacts
+
+    verify_artifacts(folder, record.artifacts, source=str(folder / EVALUATION_FILE))
     adapter, _ = load_model(checkpoint)
     predictions, maps = read_predictions(folder, with_maps=adapter.predicts_map)
     if adapter.predicts_map and (maps is None or len(maps) != len(predictions)):

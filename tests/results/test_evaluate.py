@@ -182,6 +182,11 @@ def test_figures_draw_from_a_shipped_model_through_its_evaluation(capsys, tiny_d
     main(["figures", f"checkpoint={out[-1]}", f"paths.data={tiny_data_root}", f"out={tmp_path / 'fig'}", "samples=2"])
     pictures = [Path(p) for p in capsys.readouterr().out.split()]
     assert pictures and all(p.suffix == ".png" and p.is_file() for p in pictures)
+    predictions = Path(out[-1]) / "predictions.parquet"
+    frame = pd.read_parquet(predictions)
+    frame.assign(col_prob=1 - frame["col_prob"]).to_parquet(predictions)     # never drawn as the evaluation's
+    cli_fails(capsys, ["figures", f"checkpoint={out[-1]}", f"paths.data={tiny_data_root}", f"out={tmp_path / 'f2'}"],
+              f"{predictions} has sha256", "it was changed after evaluation")
 
 
 def test_views_the_dataset_lacks_are_refused(tiny_data_root: Path) -> None:
