@@ -13,6 +13,13 @@ class BenchmarkError(Exception):
     """A problem with the user's input or files; the CLI prints ``error: <message>``."""
 
 
+def exception_line(exc: BaseException, limit: int = 400) -> str:
+    """An exception as one line, for an error that wraps it: its type and its whole message with the
+    line breaks folded (a state dict mismatch names its keys after the first line), cut at ``limit``."""
+    text = " ".join(str(exc).split()) or "no message"
+    return f"{type(exc).__name__}: {text if len(text) <= limit else text[:limit - 3] + '...'}"
+
+
 def unknown_name(kind: str, name: object, choices: Iterable[str], *, limit: int | None = None) -> BenchmarkError:
     """Build the error for a name that is not registered: "did you mean" plus the valid choices.
 

@@ -14,7 +14,7 @@ from importlib import metadata
 from typing import Any
 
 from benchmark.constants import MODALITIES
-from benchmark.errors import BenchmarkError, unknown_name
+from benchmark.errors import BenchmarkError, exception_line, unknown_name
 from benchmark.views import canonical_views
 
 ENTRY_POINT_GROUP = "copilot_bench.adapters"
@@ -136,8 +136,7 @@ def _build(
     except BenchmarkError:
         raise
     except Exception as exc:  # noqa: BLE001 - a third-party constructor may raise anything: say whose
-        first = (str(exc).strip().splitlines() or [""])[0]
-        raise BenchmarkError(f"adapter {label!r} could not be built ({type(exc).__name__}: {first}); "
+        raise BenchmarkError(f"adapter {label!r} could not be built ({exception_line(exc)}); "
                              f"options given: {dict(options) or 'none'}") from exc
     if not isinstance(model, nn.Module):
         raise BenchmarkError(f"adapter {label!r} built a {type(model).__name__}, not a torch.nn.Module "

@@ -15,7 +15,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from benchmark.errors import BenchmarkError
+from benchmark.errors import BenchmarkError, exception_line
 from benchmark.registry import build_from_config
 from benchmark.results.runs import CHECKPOINT_NAME
 
@@ -53,14 +53,7 @@ def read_checkpoint(file: Path) -> Any:
                              "types (a pickled object runs code when it is read)") from None
     except Exception as exc:  # a truncated or foreign file: say which one
         raise BenchmarkError(f"cannot load checkpoint {file}: it is truncated or not a torch checkpoint "
-                             f"({_one_line(exc)})") from None
-
-
-def _one_line(exc: Exception, limit: int = 400) -> str:
-    """An exception as one line: its type and its whole message with the line breaks folded (a state dict
-    mismatch names its keys on the lines after the first), cut at ``limit`` characters."""
-    text = " ".join(str(exc).split()) or "no message"
-    return f"{type(exc).__name__}: {text if len(text) <= limit else text[:limit - 3] + '...'}"
+                             f"({exception_line(exc)})") from None
 
 
 def load_model(path: str | Path, *, trusted_target: str | None = None) -> tuple[nn.Module, dict[str, Any]]:
@@ -83,6 +76,6 @@ def load_model(path: str | Path, *, trusted_target: str | None = None) -> tuple[
     except BenchmarkError:
         raise
     except Exception as exc:  # a foreign or damaged file: say which one and what it lacks
-        raise BenchmarkError(f"cannot load checkpoint {file}: {_one_line(exc)}") from None
+        raise BenchmarkError(f"cannot load checkpoint {file}: {exception_line(exc)}") from None
     adapter.eval()
     return adapter, ckpt

@@ -9,7 +9,7 @@ from pathlib import Path
 from benchmark.atomic import atomic_write_bytes
 from benchmark.errors import BenchmarkError
 from benchmark.results.runs import ARTIFACT_NAMES
-from benchmark.results.schema import RESULT_FILE, ResultRecord, artifact_changed, load_result
+from benchmark.results.schema import RESULT_FILE, ResultRecord, artifact_bytes, load_result
 from benchmark.results.table_specs import RowKey
 
 #: A board folder's published closed-loop results (``<data>/<protocol>/avoidance/*.json``) and the table
@@ -65,24 +65,11 @@ def _publish(record: ResultRecord, leaderboard_root: Path) -> Path:
     target = folder / f"{row}__{record.split.name}.json"
     if target.resolve() != source.resolve():
         for kind, artifact in record.artifacts.items():
-            published = folder / ARTIFACT_NAMES[kind].format(row=row, split=record.split.name)
-            _publish_artifact(source.parent / artifact["file"], published, artifact["sha256"], record)
+            # the bytes checked against the recorded hash are the bytes published
+            data = artifact_bytes(source.parent / artifact["file"], artifact["sha256"], source=record.source)
+            atomic_write_bytes(folder / ARTIFACT_NAMES[kind].format(row=row, split=record.split.name), data)
         atomic_write_bytes(target, source.read_bytes())
     return target
-
-
-def _publish_artifact(file: Path, target: Path, sha256: str, record: ResultRecord) -> None:
-    """Copy a run's predictions or weights beside its published result, refusing a file whose
-    bytes no longer match the hash its result recorded (a table must not point at other numbers)."""
-    import hashlib
-
-    if not file.is_file():
-        raise BenchmarkError(f"{record.source} lists {file} as an artifact, but it is missing")
-    data = file.read_bytes()  # read once: the bytes hashed are the bytes published
-    actual = hashlib.sha256(data).hexdigest()
-    if actual != sha256:
-        raise artifact_changed(file, actual, sha256, record.source)
-    atomic_write_bytes(target, data)
 
 
 def load_results(result_files: Sequence[Path]) -> list[ResultRecord]:

@@ -295,22 +295,25 @@ def write_result(record: ResultRecord, path: Path) -> Path:
     return path
 
 
-def artifact_changed(file: Path, actual: str, recorded: str, source: str) -> BenchmarkError:
-    """The one refusal for a file a record hashed that no longer has those bytes."""
-    return BenchmarkError(f"{file} has sha256 {actual[:12]}…, but {source} recorded {recorded[:12]}…; "
-                          "it was changed after evaluation")
+def artifact_bytes(file: Path, recorded: str, *, source: str) -> bytes:
+    """The bytes of a file a record hashed, refused when it is missing or no longer has the recorded
+    sha256: the one check behind every reuse (:func:`verify_artifacts`) and ``tables``' publishing, which
+    copies the very bytes it checked."""
+    import hashlib
+
+    if not file.is_file():
+        raise BenchmarkError(f"{source} lists {file} as an artifact, but it is missing")
+    data = file.read_bytes()
+    actual = hashlib.sha256(data).hexdigest()
+    if actual != recorded:
+        raise BenchmarkError(f"{file} has sha256 {actual[:12]}…, but {source} recorded {recorded[:12]}…; "
+                             "it was changed after evaluation")
+    return data
 
 
 def verify_artifacts(folder: Path, artifacts: dict[str, Any], *, source: str) -> None:
     """Refuse a finished result or evaluation whose recorded files (``artifacts``: kind -> file relative
     to ``folder`` and sha256) are missing or changed: reusing it would show numbers its files no longer
-    back (``tables`` checks the same as it publishes)."""
-    from benchmark.atomic import sha256_file
-
+    back."""
     for artifact in artifacts.values():
-        file = folder / artifact["file"]
-        if not file.is_file():
-            raise BenchmarkError(f"{source} lists {file} as an artifact, but it is missing")
-        actual = sha256_file(file)
-        if actual != artifact["sha256"]:
-            raise artifact_changed(file, actual, artifact["sha256"], source)
+        artifact_bytes(folder / artifact["file"], artifact["sha256"], source=source)

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmark.errors import BenchmarkError
+from benchmark.errors import BenchmarkError, exception_line
 from benchmark.results.runs import TRAIN_RECORD
 
 #: Columns drawn, one panel each: (title, [(column, legend)]).
@@ -88,7 +88,7 @@ def _read_log(file: Path) -> pd.DataFrame:
     try:
         frame = pd.read_csv(file)
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise damaged(f"{type(exc).__name__}: {(str(exc).strip().splitlines() or [''])[0]}") from None
+        raise damaged(exception_line(exc)) from None
     if "epoch" not in frame:
         raise damaged(f"no epoch column; columns: {', '.join(map(str, frame.columns[:5])) or 'none'}")
     for column in frame:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -255,6 +256,11 @@ def test_edited_weights_or_predictions_are_never_reused(capsys, tiny_data_root, 
             "bootstrap.replicates=50", *args]
     cli_fails(capsys, [*base, "split=unseen_scenes"], f"{predictions} has sha256", "it was changed after evaluation")
     predictions.write_bytes(original)
+    kl_terms = folder / "kl_terms.parquet"
+    kept = kl_terms.read_bytes()
+    kl_terms.unlink()
+    cli_fails(capsys, [*base, "split=unseen_scenes"], f"lists {kl_terms} as an artifact, but it is missing")
+    kl_terms.write_bytes(kept)
     model = folder.parent / "model.pt"
     model.write_bytes(model.read_bytes() + b"\0")
     cli_fails(capsys, [*base, "split=unseen_motions"], f"{model} is not the file its training wrote",
@@ -263,3 +269,18 @@ def test_edited_weights_or_predictions_are_never_reused(capsys, tiny_data_root, 
     record = folder.parent / "train.json"
     record.write_text(json.dumps({**train, "epochs": "x"}))
     cli_fails(capsys, [*base, "split=unseen_motions"], f"{record}: field 'epochs' is 'x'; must be a whole number")
+
+
+@pytest.mark.parametrize(("record", "message"), [
+    ([1, 2], "a training record is a JSON object, got list"),
+    ({"best_epoch": -4, "train_wall_s": 1.0}, "field 'best_epoch' is -4; must be a whole number of at least 0 or null"),
+    ({"epochs": True, "train_wall_s": 1.0}, "field 'epochs' is True; must be a whole number"),
+    ({"epochs": 3}, "field 'train_wall_s' is None; must be a finite number of seconds"),
+    ({"epochs": 3, "train_wall_s": float("inf")}, "field 'train_wall_s' is inf; must be a finite number"),
+])
+def test_a_training_record_with_impossible_fields_is_refused(tmp_path, record, message):
+    from benchmark.errors import BenchmarkError
+    from benchmark.train.runner import _check_record
+
+    with pytest.raises(BenchmarkError, match=re.escape(f"{tmp_path / 'train.json'}: {message}")):
+        _check_record(record, tmp_path / "train.json")
