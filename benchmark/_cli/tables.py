@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from benchmark.errors import BenchmarkError
+
 #: What it does, and the settings it reads (``tables --help``).
 SUMMARY = 'rebuild leaderboards from result files'
 #: A typical command line (shown in the usage beside the summary).
@@ -19,8 +21,6 @@ def main(cfg) -> None:
     runs = Path(cfg.paths.runs)
     board = Path(cfg.out) if cfg.out else Path(cfg.paths.leaderboards)
     if runs.resolve() in (board.resolve(), *board.resolve().parents):      # the board inside paths.runs
-        from benchmark.errors import BenchmarkError
-
         raise BenchmarkError(f"tables would write the board {board} where it collects runs from ({runs}), and later "
                              "tables would collect the board's copies as runs; pass an out=DIR outside paths.runs")
     new = collect_results([runs]) if runs.exists() else []    # a fresh clone has no runs/

@@ -310,15 +310,16 @@ def write_split(dataset: Dataset, *, seed: int = DEFAULT_SEED, folder: Path | No
     version = own_version if version is None else _check_version(version)
     if folder is None:
         folder = _splits_dir() if tier else Path(dataset.path)
-    if tier and version != own_version and folder.resolve() == _splits_dir().resolve():
+    path = folder / (tier_split_file_name if tier else split_file_name)(dataset.name, version)
+    if tier and version != own_version and _is_shipped(path):
         raise BenchmarkError(f"tier {dataset.name!r} uses split version {own_version} (split_version in "
                              f"benchmark/conf/data/{dataset.name}.yaml); a v{version} file among the shipped splits "
                              "would replace it for every command: change that YAML first")
-    path = folder / (tier_split_file_name if tier else split_file_name)(dataset.name, version)
     body = (json.dumps(make_split(dataset, seed, version), indent=1) + "\n").encode()
-    if path.is_file() and path.read_bytes() != body:
+    existing = path.read_bytes() if path.is_file() else None
+    if existing is not None and existing != body:
         raise BenchmarkError(f"{path} already holds another split of {dataset.name!r} (sha256 "
-                             f"{hashlib.sha256(path.read_bytes()).hexdigest()[:12]}, not the "
+                             f"{hashlib.sha256(existing).hexdigest()[:12]}, not the "
                              f"{hashlib.sha256(body).hexdigest()[:12]} this dataset makes); a split file is never "
                              "replaced, so no test subset moves under finished results: "
                              + (f"regenerate the dataset with `copilot-bench generate data={dataset.name}` to match "

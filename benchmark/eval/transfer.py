@@ -99,9 +99,9 @@ def subset_split(dataset: Any, subset: str | None, default_split: str) -> tuple[
 
 def _splitless_tier(name: str) -> bool:
     """A shipped tier made without a split (``corpus: true``)."""
-    from benchmark.data.paths import benchmark_tiers, tier_names
+    from benchmark.data.paths import load_tier_config, tier_names
 
-    return name in tier_names() and name not in benchmark_tiers()
+    return name in tier_names() and bool(load_tier_config(name).get("corpus"))
 
 
 def check_fits(model: dict[str, Any], image_size: int, adapter: torch.nn.Module, dataset: Any, file: Path) -> None:

@@ -267,3 +267,16 @@ def test_a_shipped_tier_split_is_neither_replaced_nor_superseded(fake_dataset: D
     with pytest.raises(BenchmarkError, match=r"regenerate the dataset with `copilot-bench generate data=synth_tiny` "
                                              r"\(a shipped split is fixed\)"):
         check_split_matches(stale, tier)
+
+
+def test_only_a_tier_made_without_a_split_is_read_whole(fake_dataset: Dataset) -> None:
+    """evaluate without subset= reads the probe tier (corpus: true) whole; any other dataset whose split
+    file is missing is an error, not every window under a split's name."""
+    from benchmark.eval.transfer import subset_split
+
+    probe = dataclasses.replace(fake_dataset, meta={**fake_dataset.meta, "name": "synth_probe"})
+    subset, split = subset_split(probe, None, "unseen_scenes")
+    assert subset == "all" and sorted(split.subsets["all"]) == sorted(fake_dataset.sequences["sequence_id"])
+    with pytest.raises(BenchmarkError, match=r"dataset 'fake_tiny' has no split.*or score every window with "
+                                             r"subset=all"):
+        subset_split(fake_dataset, None, "unseen_scenes")
